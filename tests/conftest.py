@@ -1,0 +1,52 @@
+"""Shared test fixtures: where the real data lives (tests that need it skip without it)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED_DATA = REPO.parent / "shared" / "data"
+ZEGGS_BVH = SHARED_DATA / "zeggs" / "067_Speech_2_x_1_0.bvh"
+ZEGGS_WAV = SHARED_DATA / "zeggs" / "067_Speech_2_x_1_0.wav"
+ZEGGS_POSE_BVH = SHARED_DATA / "zeggs" / "zeggs_skeleton_pose.bvh"
+FIXTURE_BVH = SHARED_DATA / "fixtures" / "mocapbank_19joints.bvh"
+BEAT2_WAV = SHARED_DATA / "beat2" / "2_scott_0_1_1.wav"
+
+
+def _need(path: Path) -> Path:
+    if not path.exists():
+        pytest.skip(f"real data not available: {path} (needs ../shared/data beside the repository)")
+    return path
+
+
+@pytest.fixture
+def zeggs_bvh() -> Path:
+    return _need(ZEGGS_BVH)
+
+
+@pytest.fixture
+def zeggs_wav() -> Path:
+    return _need(ZEGGS_WAV)
+
+
+@pytest.fixture
+def zeggs_pose_bvh() -> Path:
+    return _need(ZEGGS_POSE_BVH)
+
+
+@pytest.fixture
+def fixture_bvh() -> Path:
+    return _need(FIXTURE_BVH)
+
+
+@pytest.fixture
+def beat2_wav() -> Path:
+    return _need(BEAT2_WAV)
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(1234)
