@@ -1,0 +1,23 @@
+"""Where the shipped default model lives.
+
+The default model is trained by ``scripts/train_default_model.py`` from the ZEGGS pair in
+``../shared/data/zeggs`` (training split: frames 0–1464; the last 20 s are held out) and
+stored inside the package, so ``gesturegen generate speech.wav`` works with no training data.
+It inherits the data's licence: CC BY-NC-ND 4.0, non-commercial use only.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .errors import ModelError
+
+DEFAULT_MODEL_DIR = Path(__file__).resolve().parent / "assets" / "default_model"
+
+
+def default_model_path() -> Path:
+    """The folder of the shipped default model (ModelError when the package lacks it)."""
+    if not (DEFAULT_MODEL_DIR / "model.json").is_file():
+        raise ModelError(DEFAULT_MODEL_DIR, "the default model is not installed with this package; "
+                                            "pass --model MODEL_DIR or run scripts/train_default_model.py")
+    return DEFAULT_MODEL_DIR
