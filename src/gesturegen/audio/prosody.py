@@ -1,0 +1,343 @@
+"""Prosody on the motion frame grid: Praat pitch and intensity, and the paper's normalisation.
+
+Chiu & Marsella (section 4) extract pitch and intensity with Praat (Boersma 2001) and feed
+the generator log-normalised values. Here Praat runs through praat-parselmouth's object API
+(``Sound.to_pitch``, ``Sound.to_intensity``) with time step 1/fps, and both tracks are then
+sampled at the motion frame times t_k = k / fps from Praat's own time axis (``xs()``):
+Praat's first frame sits half an analysis window after t = 0, not at t = 0.
+
+Sampling rule (the same as Praat's "Get value at time" with linear interpolation,
+``Sampled_getValueAtX``): take the Praat frame nearest to t_k; if it is unvoiced (pitch)
+the value is 0; otherwise interpolate linearly towards the other neighbour when that one is
+voiced/defined, and keep the nearest value when it is not. So pitch is never interpolated
+across an unvoiced frame. Outside Praat's time range (more than half a frame beyond its
+first or last frame) pitch is 0 (unvoiced) and intensity is the edge frame's value.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import parselmouth
+
+from ..errors import AudioError, ConfigError
+from .load import as_mono, load_audio
+
+__all__ = ["ProsodyConfig", "Prosody", "extract_prosody", "normalise_pitch",
+           "normalise_intensity", "min_duration_s", "sample_track"]
+
+# Praat's autocorrelation pitch analysis uses a window of 3 periods of the pitch floor
+# (Praat manual, "Sound: To Pitch (ac)...": "periods per window" = 3.0).
+_PITCH_PERIODS_PER_WINDOW = 3.0
+# Praat's intensity analysis uses a Kaiser window of 6.4 periods of the minimum pitch
+# (effective duration 3.2 periods; Praat manual, "Sound: To Intensity...").
+_INTENSITY_PERIODS_PER_WINDOW = 6.4
+# Intensity below 0 dB re 20 µPa (the threshold of hearing) is reported as 0 dB. Praat
+# writes -300 dB for digital silence; the normalised intensity is 0 there either way.
+_INTENSITY_FLOOR_DB = 0.0
+
+
+@dataclass(frozen=True)
+class ProsodyConfig:
+    """Praat settings of the prosody analysis (saved with a model, see DESIGN.md "Prosody").
+
+    Parameters
+    ----------
+    pitch_floor_hz : float
+        Lowest pitch Praat looks for (``to_pitch(pitch_floor=...)``). Praat's default, 75 Hz,
+        suits both male and female speech; it also sets the analysis window (3 / floor s).
+    pitch_ceiling_hz : float
+        Highest pitch candidate (``to_pitch(pitch_ceiling=...)``). Praat's default is
+        600 Hz, which covers female and raised speech (ZEGGS median 268 Hz).
+    intensity_min_pitch_hz : float
+        Praat's "minimum pitch" of ``to_intensity``: the window is 6.4 / this value s long,
+        long enough that pitch periods do not ripple the intensity. Praat's default, 100 Hz.
+    time_step_s : float or None
+        Praat's analysis time step. None (the default) uses the frame period 1 / fps, so
+        there is one Praat frame per motion frame (DESIGN.md "Prosody").
+    """
+
+    pitch_floor_hz: float = 75.0
+    pitch_ceiling_hz: float = 600.0
+    intensity_min_pitch_hz: float = 100.0
+    time_step_s: float | None = None
+
+    def __post_init__(self):
+        for name in ("pitch_floor_hz", "pitch_ceiling_hz", "intensity_min_pitch_hz"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+                raise ConfigError(name, f"must be a positive number of Hz, got {value!r}")
+        if self.pitch_ceiling_hz <= self.pitch_floor_hz:
+            raise ConfigError("pitch_ceiling_hz", f"{self.pitch_ceiling_hz} Hz must be above "
+                                                  f"pitch_floor_hz = {self.pitch_floor_hz} Hz")
+        step = self.time_step_s
+        if step is not None and (not isinstance(step, (int, float)) or not math.isfinite(step)
+                                 or step <= 0):
+            raise ConfigError("time_step_s", f"must be a positive number of seconds or None "
+                                             f"(= 1 / fps), got {step!r}")
+
+    def to_dict(self) -> dict:
+        """The settings as a JSON-ready dict."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ProsodyConfig":
+        """Rebuild from :meth:`to_dict` output; unknown keys raise :class:`ConfigError`."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ConfigError("prosody", f"unknown setting(s) {unknown}; known: {sorted(known)}")
+        return cls(**d)
+
+
+@dataclass(frozen=True)
+class Prosody:
+    """Pitch and intensity, one value per motion frame k at t = k / fps.
+
+    Attributes
+    ----------
+    times : np.ndarray [shape=(n_frames,), dtype=float64], s
+        Frame times k / fps.
+    pitch_hz : np.ndarray [shape=(n_frames,), dtype=float64], Hz
+        Fundamental frequency; 0 where unvoiced.
+    intensity_db : np.ndarray [shape=(n_frames,), dtype=float64], dB re 20 µPa
+        Praat intensity (samples taken as pascal), floored at 0 dB.
+    pitch : np.ndarray [shape=(n_frames,), dtype=float64]
+        :func:`normalise_pitch` of ``pitch_hz`` (0 where unvoiced).
+    intensity : np.ndarray [shape=(n_frames,), dtype=float64]
+        :func:`normalise_intensity` of ``intensity_db``.
+    fps : float
+        Frame rate of the grid, frames per second.
+
+    The arrays are read-only: the record is shared, copy before changing values.
+    """
+
+    times: np.ndarray
+    pitch_hz: np.ndarray
+    intensity_db: np.ndarray
+    pitch: np.ndarray
+    intensity: np.ndarray
+    fps: float
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.times.shape[0])
+
+    @property
+    def voiced(self) -> np.ndarray:
+        """Boolean mask [shape=(n_frames,)] of voiced frames."""
+        return self.pitch_hz > 0
+
+
+def normalise_pitch(f0_hz) -> np.ndarray:
+    """The paper's pitch normalisation, pitch' = max(log(f0 + 1) - 4, 0).
+
+    Chiu & Marsella, section 4: "the pitch values are adjusted via taking log(x + 1) - 4
+    and setting negative values to zero" (natural log; 0..2.4 on their data).
+
+    Parameters
+    ----------
+    f0_hz : array_like, Hz
+        Fundamental frequency; 0, negative or NaN (Praat's "undefined") means unvoiced.
+
+    Returns
+    -------
+    np.ndarray, float64, same shape
+        Normalised pitch, >= 0; exactly 0 where unvoiced.
+    """
+    f0 = np.asarray(f0_hz, dtype=np.float64)
+    voiced = np.isfinite(f0) & (f0 > 0)
+    out = np.zeros(f0.shape)
+    out[voiced] = np.maximum(np.log(f0[voiced] + 1.0) - 4.0, 0.0)
+    return out
+
+
+def normalise_intensity(db) -> np.ndarray:
+    """The paper's intensity normalisation, intensity' = max(log(I_dB) - 3, 0).
+
+    Chiu & Marsella, section 4: "the intensity values are adjusted via taking log(x) - 3"
+    (natural log; 0..1.4 on their data). DESIGN.md clamps at 0, so that quiet frames
+    (I_dB < e^3 = 20.1 dB) and those where the log is undefined (I_dB <= 1) give 0.
+
+    Parameters
+    ----------
+    db : array_like, dB
+        Intensity; NaN counts as silence.
+
+    Returns
+    -------
+    np.ndarray, float64, same shape
+        Normalised intensity, >= 0.
+    """
+    i_db = np.asarray(db, dtype=np.float64)
+    loud = np.isfinite(i_db) & (i_db > 1.0)
+    out = np.zeros(i_db.shape)
+    out[loud] = np.maximum(np.log(i_db[loud]) - 3.0, 0.0)
+    return out
+
+
+def min_duration_s(config: ProsodyConfig | None = None) -> float:
+    """Shortest audio, in seconds, that Praat's pitch and intensity windows fit into."""
+    config = ProsodyConfig() if config is None else config
+    return max(_PITCH_PERIODS_PER_WINDOW / config.pitch_floor_hz,
+               _INTENSITY_PERIODS_PER_WINDOW / config.intensity_min_pitch_hz)
+
+
+def sample_track(values, *, x1_s: float, dx_s: float, times_s, defined=None,
+                 outside: str = "undefined", fill: float = 0.0) -> np.ndarray:
+    """Sample a regularly spaced track at arbitrary times, the way Praat does.
+
+    Praat's ``Sampled_getValueAtX`` with linear interpolation: the nearest frame decides
+    whether the value is defined; it is interpolated towards the other neighbour only if
+    that one is defined too, and otherwise is the nearest value.
+
+    Parameters
+    ----------
+    values : array_like [shape=(n,)]
+        Track values at frame times x1_s + i * dx_s.
+    x1_s, dx_s : float, s
+        Time of the first frame and frame spacing (Praat's ``x1`` and ``dx``).
+    times_s : array_like [shape=(m,)], s
+        Where to sample.
+    defined : array_like of bool [shape=(n,)], optional
+        Which frames are defined (e.g. voiced); default all.
+    outside : {"undefined", "edge"}
+        Times whose nearest frame lies outside the track: ``fill`` ("undefined") or the
+        first/last frame's value ("edge").
+    fill : float
+        The value where undefined.
+
+    Returns
+    -------
+    np.ndarray [shape=(m,), dtype=float64]
+    """
+    v = np.asarray(values, dtype=np.float64)
+    n = v.shape[0]
+    ok = np.ones(n, dtype=bool) if defined is None else np.asarray(defined, dtype=bool)
+    t = np.asarray(times_s, dtype=np.float64)
+    r = (t - x1_s) / dx_s                        # fractional 0-based frame index, (m,)
+    left = np.floor(r).astype(np.int64)
+    phase = r - left
+    upper = phase >= 0.5                         # the right neighbour is the nearer one
+    near = np.where(upper, left + 1, left)
+    far = np.where(upper, left, left + 1)
+    w = np.where(upper, 1.0 - phase, phase)      # weight of the far neighbour, in [0, 0.5]
+    inside = (near >= 0) & (near < n)
+    if outside == "edge":
+        near = np.clip(near, 0, n - 1)
+        inside = np.ones_like(inside)
+    elif outside != "undefined":
+        raise ValueError(f"outside must be 'undefined' or 'edge', got {outside!r}")
+    near_c = np.clip(near, 0, n - 1)
+    far_c = np.clip(far, 0, n - 1)
+    near_ok = inside & ok[near_c]
+    far_ok = (far >= 0) & (far < n) & ok[far_c]
+    v_near, v_far = v[near_c], v[far_c]
+    out = np.where(far_ok, v_near + w * (v_far - v_near), v_near)
+    return np.where(near_ok, out, fill)
+
+
+def _praat_error(name, exc: Exception, duration_s: float, config: ProsodyConfig) -> AudioError:
+    return AudioError(name, f"Praat could not analyse {duration_s:.3f} s of audio with "
+                            f"{config.to_dict()}: {str(exc).splitlines()[0]}")
+
+
+def extract_prosody(audio, *, sr: int | None = None, fps: float = 30.0,
+                    config: ProsodyConfig | None = None,
+                    n_frames: int | None = None) -> Prosody:
+    """Praat pitch and intensity of speech, one value per motion frame at t = k / fps.
+
+    Parameters
+    ----------
+    audio : str or os.PathLike or array_like [shape=(n,) or (n, channels)]
+        An audio file (read with :func:`load_audio`) or samples (then ``sr`` is needed).
+        Samples are taken as sound pressure in pascal, as Praat does, for the dB values.
+    sr : int, optional
+        Sample rate in Hz of an array; for a file, None or the file's own rate.
+    fps : float
+        Motion frame rate; frame k sits at t = k / fps (DESIGN.md "Frame rate").
+    config : ProsodyConfig, optional
+        Praat settings; default ``ProsodyConfig()``.
+    n_frames : int, optional
+        Number of frames; default round(duration_s * fps). Frames beyond the audio get
+        pitch 0 and the last intensity value.
+
+    Returns
+    -------
+    Prosody
+        Frame times, pitch (Hz, 0 unvoiced), intensity (dB) and their normalised forms.
+
+    Raises
+    ------
+    AudioError
+        For unreadable, empty or non-finite audio, and audio shorter than Praat's analysis
+        window (:func:`min_duration_s`, 0.064 s with the defaults).
+    ConfigError
+        For a non-positive ``fps`` or ``n_frames`` < 0.
+    """
+    config = ProsodyConfig() if config is None else config
+    if not isinstance(config, ProsodyConfig):
+        raise ConfigError("config", f"expected a ProsodyConfig, got {type(config).__name__}")
+    if isinstance(fps, bool) or not isinstance(fps, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(fps) or fps <= 0:
+        raise ConfigError("fps", f"must be a positive number of frames per second, got {fps!r}")
+    fps = float(fps)
+
+    if isinstance(audio, (str, os.PathLike)):
+        name = Path(audio)
+        samples, file_sr = load_audio(audio)
+        if sr is not None and int(sr) != file_sr:
+            raise AudioError(name, f"file is at {file_sr} Hz but sr={sr} was given; "
+                                   "leave sr out for files (nothing is resampled)")
+        sr = file_sr
+    else:
+        name = "audio"
+        if sr is None:
+            raise AudioError(name, "samples given without a sample rate; pass sr=... in Hz")
+        samples, sr = as_mono(audio, sr=sr, name=name)
+
+    duration_s = samples.shape[0] / sr
+    need_s = min_duration_s(config)
+    if duration_s < need_s * (1 - 1e-9):
+        raise AudioError(name, f"audio is {duration_s:.3f} s long; Praat needs at least "
+                               f"{need_s:.3f} s (3 periods of the {config.pitch_floor_hz:g} Hz "
+                               f"pitch floor, 6.4 of the {config.intensity_min_pitch_hz:g} Hz "
+                               "intensity minimum pitch); lower those settings or give longer audio")
+    if n_frames is None:
+        n_frames = int(round(duration_s * fps))
+    elif isinstance(n_frames, bool) or int(n_frames) != n_frames or n_frames < 0:
+        raise ConfigError("n_frames", f"must be a whole number >= 0, got {n_frames!r}")
+    n_frames = int(n_frames)
+    times = np.arange(n_frames) / fps            # t_k = k / fps, never accumulated
+
+    step_s = 1.0 / fps if config.time_step_s is None else float(config.time_step_s)
+    snd = parselmouth.Sound(samples.astype(np.float64), sampling_frequency=float(sr))
+    try:
+        pitch = snd.to_pitch(time_step=step_s, pitch_floor=config.pitch_floor_hz,
+                             pitch_ceiling=config.pitch_ceiling_hz)
+        intensity = snd.to_intensity(minimum_pitch=config.intensity_min_pitch_hz,
+                                     time_step=step_s)
+    except parselmouth.PraatError as exc:
+        raise _praat_error(name, exc, duration_s, config) from None
+
+    f0 = np.asarray(pitch.selected_array["frequency"], dtype=np.float64)   # (P,), 0 unvoiced
+    voiced = np.isfinite(f0) & (f0 > 0)
+    pitch_hz = sample_track(f0, x1_s=pitch.x1, dx_s=pitch.dx, times_s=times, defined=voiced,
+                            outside="undefined", fill=0.0)
+    # Floor before interpolating, so that Praat's -300 dB for digital silence (or a NaN)
+    # does not drag the neighbouring frames down.
+    i_db = np.asarray(intensity.values[0], dtype=np.float64)               # (I,)
+    i_db = np.where(np.isfinite(i_db), np.maximum(i_db, _INTENSITY_FLOOR_DB), _INTENSITY_FLOOR_DB)
+    intensity_db = sample_track(i_db, x1_s=intensity.x1, dx_s=intensity.dx, times_s=times,
+                                outside="edge")
+
+    arrays = dict(times=times, pitch_hz=pitch_hz, intensity_db=intensity_db,
+                  pitch=normalise_pitch(pitch_hz), intensity=normalise_intensity(intensity_db))
+    for a in arrays.values():
+        a.setflags(write=False)
+    return Prosody(**arrays, fps=fps)
