@@ -1,0 +1,208 @@
+"""The paper's smoothing of generated motion (Chiu & Marsella, "How to train your avatar",
+section 3.5), on de-normalised arm rotations, judged by the wrists' world acceleration.
+
+For each frame t (in time order, using the already smoothed frames t−1 and t−2):
+
+- the wrist acceleration of the candidate frame is ``a_t = max over both wrists of
+  |p_t − 2 p_{t−1} + p_{t−2}| · fps²`` (file units/s²), with p the wrist's world position
+  from forward kinematics (:func:`wrist_acceleration`; the corpus's ``max_wrist_accel``
+  threshold is this same measure, maximised over the training motion);
+- **above the threshold** the rotation velocity is pulled towards the previous one::
+
+      r = 0.2;  x'_t = x_t
+      while a(x'_t) > threshold and r < 1:
+          x'_t = (1 − r)(x_t − 2 x'_{t−1} + x'_{t−2}) + 2 x'_{t−1} − x'_{t−2}
+          r += 0.1
+
+  i.e. x'_t = e + (1 − r)(x_t − e) with e = 2 x'_{t−1} − x'_{t−2}, the constant-velocity
+  extrapolation. Run literally in floating point (as the paper's code would be), r =
+  0.2 + 0.1 + … never lands exactly on 1: after eight increments it is
+  0.9999999999999999 < 1, so a ninth update runs with r = 1 and sets the frame to e. We
+  make that explicit: r takes the values 0.2, 0.3, …, 0.9, 1.0; a frame whose candidates
+  up to r = 0.9 all stay above the threshold ends at the extrapolation e (the loop's
+  limit, where the rotations have zero acceleration);
+- **otherwise** it is low-pass filtered:
+  ``x'_t = 0.8 x_t + (x'_{t−1} + x_{t+1})/15 + (x'_{t−2} + x_{t+2})/30``
+  (weights 0.8 + 2/15 + 2/30 = 1, so a constant signal is unchanged).
+
+Boundaries: frames 0 and 1 have no acceleration (it needs two previous frames) and are kept
+as they are (in generation they are the seed pose). In the last two frames the filter's
+missing x_{t+1}, x_{t+2} are the last input frame repeated.
+
+The per-frame body is small: the raw frames' wrist positions come from one batched call
+before the loop; inside it, one forward-kinematics call of one frame (the filtered frame,
+whose position the next frames need) or one batched call of the nine candidates of a spike.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Sequence
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..motion.types import Skeleton
+
+__all__ = ["smooth_motion", "wrist_acceleration", "wrist_position_fn",
+           "FILTER_WEIGHTS", "SPIKE_RATIOS"]
+
+# Paper, section 3.5: weights of x_t, (x'_{t-1}, x_{t+1}), (x'_{t-2}, x_{t+2}).
+FILTER_WEIGHTS = (0.8, 1.0 / 15.0, 1.0 / 30.0)
+# Paper, section 3.5: r = 0.2, 0.3, ... while r < 1 (see the module docstring for the last).
+SPIKE_RATIOS = np.round(np.arange(2, 11) / 10.0, 12)    # 0.2 ... 1.0, nine values
+
+WristFn = Callable[[np.ndarray], np.ndarray]
+
+
+def wrist_acceleration(wrist_positions: np.ndarray, *, fps: float) -> np.ndarray:
+    """Wrist acceleration per frame: the largest over the wrists of |second difference|·fps².
+
+    Parameters
+    ----------
+    wrist_positions : np.ndarray [shape=(n_frames, n_wrists, 3)], file units
+        World positions of the wrists (or any joints).
+    fps : float
+        Frame rate, frames per second.
+
+    Returns
+    -------
+    np.ndarray [shape=(n_frames,), float64], file units/s²
+        ``a_t = max_w |p_t − 2 p_{t−1} + p_{t−2}| · fps²``; 0 for frames 0 and 1, which
+        have no two previous frames (so ``.max()`` is the largest defined value).
+    """
+    p = np.asarray(wrist_positions, dtype=np.float64)
+    acc = np.zeros(p.shape[0])
+    if p.shape[0] >= 3:
+        d2 = p[2:] - 2.0 * p[1:-1] + p[:-2]
+        acc[2:] = np.sqrt((d2 * d2).sum(axis=-1)).max(axis=-1) * fps * fps
+    return acc
+
+
+def wrist_position_fn(skeleton: Skeleton, channel_index: Sequence[int] | np.ndarray,
+                      neutral_pose: np.ndarray, wrist_joints: Sequence[str | int]) -> WristFn:
+    """A function from arm-channel values to world wrist positions, for :func:`smooth_motion`.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+        The full skeleton (e.g. the model's training skeleton).
+    channel_index : sequence of int [shape=(C,)]
+        Column of each arm channel in the skeleton's full channel vector.
+    neutral_pose : np.ndarray [shape=(n_channels,)]
+        Values of every channel; the non-arm ones (root, spine, ...) stay at these.
+    wrist_joints : sequence of str or int
+        The wrist joints, e.g. ``("RightHand", "LeftHand")``.
+
+    Returns
+    -------
+    callable
+        ``f(x)`` with x of shape (C,) or (n, C) (degrees) returns the wrists' world
+        positions, shape (n_wrists, 3) or (n, n_wrists, 3), file units. Only the chains from
+        the root to the wrists are evaluated
+        (:func:`gesturegen.motion.kinematics.joint_positions`).
+    """
+    from ..motion.kinematics import joint_positions
+
+    cols = np.asarray(channel_index, dtype=np.int64).ravel()
+    neutral = np.asarray(neutral_pose, dtype=np.float64).ravel()
+    if neutral.size != skeleton.n_channels:
+        raise ConfigError("neutral_pose", f"has {neutral.size} values; the skeleton has "
+                          f"{skeleton.n_channels} channels")
+    if cols.size and (cols.min() < 0 or cols.max() >= skeleton.n_channels):
+        raise ConfigError("channel_index", f"indices must lie in 0..{skeleton.n_channels - 1}")
+    try:
+        wrists = [skeleton.index(j) if isinstance(j, str) else int(j) for j in wrist_joints]
+    except KeyError as exc:
+        raise ConfigError("wrist_joints", str(exc.args[0])) from None
+
+    def positions(x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=np.float64)
+        single = x.ndim == 1
+        x2 = x.reshape(-1, cols.size)
+        full = np.repeat(neutral[None, :], x2.shape[0], axis=0)   # (n, n_channels)
+        full[:, cols] = x2
+        p = joint_positions(skeleton, full, wrists)                # (n, n_wrists, 3)
+        return p[0] if single else p
+
+    return positions
+
+
+def _check(x: np.ndarray, fps: float, threshold: float) -> np.ndarray:
+    x = np.asarray(x, dtype=np.float64)
+    if x.ndim != 2:
+        raise ConfigError("x", f"expected arm rotations of shape (n_frames, n_channels), got {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ConfigError("x", "arm rotations contain NaN or infinity")
+    if not (np.isfinite(fps) and fps > 0):
+        raise ConfigError("fps", f"must be a positive frame rate, got {fps!r}")
+    if not (np.isfinite(threshold) and threshold > 0):
+        raise ConfigError("threshold", f"must be a positive wrist acceleration in file units/s², "
+                          f"got {threshold!r}")
+    return x
+
+
+def smooth_motion(x: np.ndarray, wrist_fn: WristFn, *, fps: float, threshold: float,
+                  return_spikes: bool = False):
+    """Smooth generated arm rotations as the paper's section 3.5 does.
+
+    Parameters
+    ----------
+    x : np.ndarray [shape=(n_frames, C)], degrees
+        De-normalised arm rotations (the channels ``wrist_fn`` expects). Not modified.
+    wrist_fn : callable
+        Arm values (C,) or (n, C) -> wrist world positions (n_wrists, 3) or
+        (n, n_wrists, 3), file units; e.g. from :func:`wrist_position_fn`.
+    fps : float
+        Frame rate of ``x``, frames per second.
+    threshold : float, file units/s²
+        Largest acceptable wrist acceleration: the largest one in the training motion
+        (``Corpus.max_wrist_accel``, measured by :func:`wrist_acceleration`).
+    return_spikes : bool
+        Also return which frames took the spike (while-loop) branch.
+
+    Returns
+    -------
+    smoothed : np.ndarray [shape=(n_frames, C), float64], degrees
+    spikes : np.ndarray [shape=(n_frames,), bool]
+        Only with ``return_spikes``.
+
+    Raises
+    ------
+    ConfigError
+        ``x`` not 2-D or not finite, a bad ``fps`` or ``threshold``, or ``wrist_fn``
+        returning the wrong shape.
+    """
+    x = _check(x, fps, threshold)
+    n_frames, n_ch = x.shape
+    out = x.copy()
+    spikes = np.zeros(n_frames, dtype=bool)
+    if n_frames < 3:
+        return (out, spikes) if return_spikes else out
+
+    p_raw = np.asarray(wrist_fn(x), dtype=np.float64)                     # (T, W, 3)
+    if p_raw.ndim != 3 or p_raw.shape[0] != n_frames or p_raw.shape[2] != 3:
+        raise ConfigError("wrist_fn", f"returned shape {p_raw.shape} for {n_frames} frames; "
+                          f"expected ({n_frames}, n_wrists, 3)")
+    p = p_raw.copy()                                                      # positions of out
+    limit2 = (threshold / (fps * fps)) ** 2      # compare squared 2nd differences, file units
+    w0, w1, w2 = FILTER_WEIGHTS
+    x_ahead = np.concatenate([x, x[-1:], x[-1:]])                         # (T + 2, C)
+    keep = (1.0 - SPIKE_RATIOS)[:, None]                                  # (9, 1)
+
+    for t in range(2, n_frames):
+        p_ext = 2.0 * p[t - 1] - p[t - 2]                                 # (W, 3)
+        d = p_raw[t] - p_ext
+        if (d * d).sum(axis=-1).max() > limit2:
+            e = 2.0 * out[t - 1] - out[t - 2]
+            cand = e + keep * (x[t] - e)                                  # (9, C): r = .2 … 1
+            pc = wrist_fn(cand)                                           # (9, W, 3)
+            dc = pc[:-1] - p_ext
+            ok = np.flatnonzero((dc * dc).sum(axis=-1).max(axis=-1) <= limit2)
+            k = int(ok[0]) if ok.size else len(SPIKE_RATIOS) - 1
+            out[t], p[t] = cand[k], pc[k]
+            spikes[t] = True
+        else:
+            out[t] = (w0 * x[t] + w1 * (out[t - 1] + x_ahead[t + 1])
+                      + w2 * (out[t - 2] + x_ahead[t + 2]))
+            p[t] = wrist_fn(out[t])
+    return (out, spikes) if return_spikes else out
