@@ -245,16 +245,25 @@ def intervals_for(intervals: list[Interval], stem: str, *, n_recordings: int,
                 raise CorpusError(path, f"{n_recordings} recordings were found, so every interval "
                                         "needs a file column naming its recording")
             mine.append(iv)
-        elif Path(iv.file).stem == stem or Path(iv.file).name == stem:
+        elif names_recording(iv.file, stem):
             mine.append(iv)
     return mine
+
+
+def names_recording(file: str, name: str) -> bool:
+    """Whether ``file`` (as written in a CSV or on the command line) means recording ``name``.
+
+    Accepted: the name itself, or a file name / relative path of the recording with any
+    extension (``067_Speech_2_x_1_0``, ``067_Speech_2_x_1_0.bvh``, ``sub/x.wav`` for ``sub/x``).
+    """
+    f = Path(file)
+    return file == name or f.with_suffix("").as_posix() == name or f.stem == name
 
 
 def check_interval_files(intervals: list[Interval], stems: list[str], *,
                          path: str | os.PathLike) -> None:
     """Raise when an interval names a recording that is not in the corpus."""
-    known = set(stems)
     for iv in intervals:
-        if iv.file is not None and Path(iv.file).stem not in known and Path(iv.file).name not in known:
+        if iv.file is not None and not any(names_recording(iv.file, s) for s in stems):
             raise CorpusError(path, f"interval names recording {iv.file!r}, which is not in the "
-                                    f"data folder (recordings: {', '.join(sorted(known))})")
+                                    f"data folder (recordings: {', '.join(sorted(stems))})")
