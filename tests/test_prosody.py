@@ -197,6 +197,7 @@ def test_input_untouched_and_result_read_only(rng):
     (dict(sr=SR, fps=float("nan")), ConfigError, "fps"),
     (dict(sr=SR, n_frames=-1), ConfigError, "n_frames"),
     (dict(sr=SR, n_frames=2.5), ConfigError, "n_frames"),
+    (dict(sr=SR, n_frames="many"), ConfigError, "n_frames"),
     (dict(sr=SR, config={"pitch_floor_hz": 75}), ConfigError, "ProsodyConfig"),
 ])
 def test_bad_arguments(kwargs, error, match):

@@ -291,7 +291,7 @@ def extract_prosody(audio, *, sr: int | None = None, fps: float = 30.0,
     if isinstance(audio, (str, os.PathLike)):
         name = Path(audio)
         samples, file_sr = load_audio(audio)
-        if sr is not None and int(sr) != file_sr:
+        if sr is not None and sr != file_sr:
             raise AudioError(name, f"file is at {file_sr} Hz but sr={sr} was given; "
                                    "leave sr out for files (nothing is resampled)")
         sr = file_sr
@@ -310,7 +310,8 @@ def extract_prosody(audio, *, sr: int | None = None, fps: float = 30.0,
                                "intensity minimum pitch); lower those settings or give longer audio")
     if n_frames is None:
         n_frames = int(round(duration_s * fps))
-    elif isinstance(n_frames, bool) or int(n_frames) != n_frames or n_frames < 0:
+    elif (isinstance(n_frames, bool) or not isinstance(n_frames, (int, float, np.integer, np.floating))
+          or not math.isfinite(n_frames) or int(n_frames) != n_frames or n_frames < 0):
         raise ConfigError("n_frames", f"must be a whole number >= 0, got {n_frames!r}")
     n_frames = int(n_frames)
     times = np.arange(n_frames) / fps            # t_k = k / fps, never accumulated
