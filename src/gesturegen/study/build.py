@@ -1,0 +1,241 @@
+"""``gesturegen study build``: the clips of the paper's ranking study (section 4.1).
+
+For held-out speech of the corpus, three motions of the same length are put side by side
+with the speech as the audio track:
+
+* **original** — the real motion recorded with that speech (``Segment.full_motion``);
+* **generated** — the model's motion for that speech (``GestureModel.generate`` on the whole
+  held-out segment's audio, then cut to the clip, so generation has its usual run-in);
+* **mismatched** — real motion of the same recording (the corpus's stand-in for "the same
+  speaker") from a part that does not overlap the clip, cut to the same length: the paper's
+  "motion capture data of the test case actor with respect to other utterance".
+
+Same-looking figures: the paper removed leg, spine and head movement and showed a simple
+skeleton (section 4, Fig. 5). Here all three conditions show the corpus's arm channels
+moving on the same body, every other channel held at the corpus's neutral pose, so a
+participant can only tell them apart by how the arms move with the speech. (This works on
+channel values alone: no coordinate frame or retargeting is involved.)
+
+Screen positions are balanced over clips: each condition sits at each position
+⌊N/3⌋ or ⌈N/3⌉ times (the paper: "Original is on the left 5 times, middle 5 times, and
+right 4 times" for N = 14), by walking through two 3×3 Latin squares (all six orders)
+and shuffling which clip gets which row.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .._atomic import atomic_dir
+from ..errors import StudyError
+from .store import CONDITIONS, POSITIONS, Clip, write_manifest
+
+
+def balanced_positions(n_clips: int, *, rng: np.random.Generator,
+                       conditions: tuple[str, ...] = CONDITIONS) -> list[dict[str, str]]:
+    """Screen position -> condition for each clip, balanced over the clips.
+
+    Rows are taken in turn from the cyclic Latin square of a random order of the conditions
+    and then from the square of its mirror order (together the six permutations). Every
+    complete square puts each condition once at each position; the r = N mod 3 rows left
+    over come from one square, whose rows never repeat a condition at a position. Hence
+    each condition is at each position ⌊N/3⌋ or ⌈N/3⌉ times. The rows are then shuffled.
+
+    Returns
+    -------
+    list of dict, length n_clips
+        ``{"A": condition, "B": condition, "C": condition}`` per clip.
+    """
+    if n_clips < 1:
+        raise StudyError("--clips", f"a study needs at least 1 clip, not {n_clips}")
+    k = len(conditions)
+    base = [conditions[i] for i in rng.permutation(k)]
+    squares = [[base[r:] + base[:r] for r in range(k)],
+               [list(reversed(row)) for row in [base[r:] + base[:r] for r in range(k)]]]
+    rows = list(itertools.islice(itertools.cycle(squares[0] + squares[1]), n_clips))
+    return [dict(zip(POSITIONS, rows[i])) for i in rng.permutation(n_clips)]
+
+
+def select_clips(corpus, *, n_clips: int, clip_s: tuple[float, float],
+                 rng: np.random.Generator) -> list[tuple[int, int, int]]:
+    """Non-overlapping clips of held-out speech: (segment index, first frame in it, n_frames).
+
+    Each held-out segment is cut into consecutive pieces of random length in ``clip_s``
+    (seconds, inclusive); ``n_clips`` of all the pieces are drawn without replacement.
+    """
+    lo_s, hi_s = clip_s
+    if not (0 < lo_s <= hi_s):
+        raise StudyError("--clip-s", f"clip lengths must be 0 < min <= max seconds, not {lo_s}..{hi_s}")
+    lo, hi = max(int(round(lo_s * corpus.fps)), 2), max(int(round(hi_s * corpus.fps)), 2)
+    pieces = []
+    for i, seg in enumerate(corpus.segments):
+        if seg.split != "holdout" or seg.full_motion is None:
+            continue
+        pos = 0
+        while seg.n_frames - pos >= lo:
+            n = int(rng.integers(lo, min(hi, seg.n_frames - pos) + 1))
+            pieces.append((i, pos, n))
+            pos += n
+    if len(pieces) < n_clips:
+        raise StudyError("corpus", f"the held-out speech gives only {len(pieces)} clips of {lo_s:g}-{hi_s:g} s, "
+                                   f"not {n_clips}; ask for fewer --clips or shorter --clip-s, or prepare "
+                                   "the corpus with more held-out speech")
+    chosen = sorted(rng.choice(len(pieces), size=n_clips, replace=False))
+    return [pieces[j] for j in chosen]
+
+
+def mismatched_window(corpus, seg_index: int, start: int, n_frames: int, *,
+                      rng: np.random.Generator) -> tuple[int, int, bool]:
+    """Real motion for the mismatched condition: (segment index, first frame in it, same recording?).
+
+    A window of ``n_frames`` from any segment of the same recording that does not overlap
+    frames ``start .. start + n_frames`` of segment ``seg_index``; from another recording
+    only when the same one has no such window.
+    """
+    seg = corpus.segments[seg_index]
+    a, b = seg.start_frame + start, seg.start_frame + start + n_frames      # recording frames
+    for same in (True, False):
+        cand_seg, cand_off = [], []
+        for i, s in enumerate(corpus.segments):
+            if (s.recording == seg.recording) != same or s.n_frames < n_frames:
+                continue
+            offs = np.arange(s.n_frames - n_frames + 1)
+            if same:
+                first = s.start_frame + offs
+                offs = offs[(first + n_frames <= a) | (first >= b)]
+            cand_seg.append(np.full(offs.shape, i))
+            cand_off.append(offs)
+        if cand_seg and sum(len(c) for c in cand_seg):
+            segs, offs = np.concatenate(cand_seg), np.concatenate(cand_off)
+            j = int(rng.integers(len(segs)))
+            return int(segs[j]), int(offs[j]), same
+    raise StudyError("corpus", f"no real motion of {n_frames} frames outside the clip for the mismatched "
+                               "condition; use shorter --clip-s")
+
+
+def _on_neutral_body(corpus, arm_values: np.ndarray):
+    """A full-skeleton Motion: the arm channels given, every other channel at the neutral pose."""
+    from ..motion.types import Motion
+
+    values = np.tile(np.asarray(corpus.neutral_pose, dtype=np.float64), (arm_values.shape[0], 1))
+    values[:, np.asarray(corpus.channel_index)] = arm_values
+    return Motion(corpus.skeleton, values, 1.0 / corpus.fps)
+
+
+def _generated_arms(corpus, model, audio: np.ndarray, sr: int, seg, *, seed: int) -> np.ndarray:
+    """The model's arm channels for a whole held-out segment, (seg.n_frames, C) degrees."""
+    t0 = seg.start_frame / corpus.fps
+    piece = audio[int(round(t0 * sr)):int(round((t0 + seg.n_frames / corpus.fps) * sr))]
+    motion = model.generate(piece, sr=sr, seed=seed)
+    if motion.skeleton.n_channels != corpus.skeleton.n_channels:
+        raise StudyError("--model", f"the model's skeleton has {motion.skeleton.n_channels} channels, the "
+                                    f"corpus's {corpus.skeleton.n_channels}; use a model trained on this corpus")
+    if abs(motion.fps - corpus.fps) > 1e-6 * corpus.fps:
+        raise StudyError("--model", f"the model generates at {motion.fps:g} fps, the corpus is at "
+                                    f"{corpus.fps:g} fps; use a model trained on this corpus")
+    arms = np.asarray(motion.values)[:, np.asarray(corpus.channel_index)]
+    if arms.shape[0] < seg.n_frames:   # generation may round the audio length down by a frame
+        arms = np.concatenate([arms, np.repeat(arms[-1:], seg.n_frames - arms.shape[0], axis=0)])
+    return arms[:seg.n_frames]
+
+
+def build(corpus, model, out_dir: str | os.PathLike, *, n_clips: int = 14,
+          clip_s: tuple[float, float] = (2.0, 7.0), seed: int = 0, progress: bool = False) -> Path:
+    """Make a study folder: one side-by-side video per clip and the manifest.
+
+    Parameters
+    ----------
+    corpus : Corpus or path
+        A prepared corpus with held-out segments (``gesturegen prepare``).
+    model : GestureModel or path
+        A trained model for that corpus (``gesturegen train``).
+    out_dir : path
+        The study folder to create; it must not exist (its answers would be lost).
+    n_clips : int
+        Number of clips (the paper: 14).
+    clip_s : (float, float)
+        Shortest and longest clip, seconds (the paper: 2 to 7).
+    seed : int
+        Fixes clip choice, mismatched parts, generation, positions and, with each
+        participant's id, the order in which that participant sees the clips.
+    progress : bool
+        Show a progress bar on stderr.
+
+    Returns
+    -------
+    Path
+        ``out_dir``, holding ``manifest.json``, ``videos/clipNN.mp4`` and ``audio/clipNN.wav``
+        (each clip's speech, as muxed into its video).
+    """
+    import soundfile as sf
+    from tqdm import tqdm
+
+    from ..audio.load import load_audio
+    from ..data.corpus import Corpus
+    from ..render.video import render_video
+
+    corpus_path = None
+    if isinstance(corpus, (str, os.PathLike)):
+        corpus_path, corpus = os.fspath(corpus), Corpus.load(corpus)
+    model_path = None
+    if isinstance(model, (str, os.PathLike)):
+        from ..models import GestureModel
+
+        model_path, model = os.fspath(model), GestureModel.load(model)
+    out_dir = Path(out_dir)
+    if out_dir.exists():
+        raise StudyError(out_dir, "exists; choose a new study folder (an existing one may hold answers)")
+    rng = np.random.default_rng(seed)
+    try:
+        pieces = select_clips(corpus, n_clips=n_clips, clip_s=clip_s, rng=rng)
+    except StudyError as exc:
+        raise StudyError(corpus_path or exc.path, exc.message) from None
+    layouts = balanced_positions(n_clips, rng=rng)
+    recordings = {r.stem: r for r in corpus.recordings}
+    audio_cache: dict[str, tuple[np.ndarray, int]] = {}
+    generated_cache: dict[int, np.ndarray] = {}
+    gen_seeds = {i: int(rng.integers(2**31)) for i in sorted({p[0] for p in pieces})}
+    fps = corpus.fps
+    clips = []
+    with atomic_dir(out_dir, overwrite=False) as tmp:
+        (tmp / "videos").mkdir()
+        (tmp / "audio").mkdir()
+        for k, ((si, off, n), layout) in enumerate(tqdm(list(zip(pieces, layouts)), desc="study clips",
+                                                        unit="clip", disable=not progress)):
+            seg = corpus.segments[si]
+            if seg.recording not in recordings:
+                raise StudyError(corpus_path, f"segment of unknown recording {seg.recording!r}")
+            if seg.recording not in audio_cache:
+                audio_cache[seg.recording] = load_audio(recordings[seg.recording].audio_path)
+            audio, sr = audio_cache[seg.recording]
+            if si not in generated_cache:
+                generated_cache[si] = _generated_arms(corpus, model, audio, sr, seg, seed=gen_seeds[si])
+            mi, moff, same = mismatched_window(corpus, si, off, n, rng=rng)
+            mseg = corpus.segments[mi]
+            ci = np.asarray(corpus.channel_index)
+            arms = {"original": np.asarray(seg.full_motion)[off:off + n][:, ci],
+                    "generated": generated_cache[si][off:off + n],
+                    "mismatched": np.asarray(mseg.motion)[moff:moff + n]}
+            motions = [_on_neutral_body(corpus, arms[layout[p]]) for p in POSITIONS]
+            clip_id = f"clip{k + 1:02d}"
+            t0, t1 = (seg.start_frame + off) / fps, (seg.start_frame + off + n) / fps
+            wav = tmp / "audio" / f"{clip_id}.wav"
+            sf.write(wav, audio[int(round(t0 * sr)):int(round(t1 * sr))], sr, subtype="PCM_16")
+            render_video(motions, tmp / "videos" / f"{clip_id}.mp4", audio=wav)
+            clips.append(Clip(id=clip_id, video=f"videos/{clip_id}.mp4", positions=layout, source={
+                "recording": seg.recording, "start_s": t0, "end_s": t1, "n_frames": n,
+                "generated": {"seed": gen_seeds[si], "from_s": seg.start_frame / fps,
+                              "to_s": (seg.start_frame + seg.n_frames) / fps},
+                "mismatched": {"recording": mseg.recording, "same_recording": same,
+                               "start_s": (mseg.start_frame + moff) / fps,
+                               "end_s": (mseg.start_frame + moff + n) / fps},
+            }))
+        write_manifest(tmp, clips, seed=seed, extra={
+            "corpus": corpus_path, "model": model_path, "fps": fps,
+            "settings": {"n_clips": n_clips, "clip_s": list(clip_s), "seed": seed},
+            "body": "arm channels of each condition on the corpus's neutral pose"})
+    return out_dir

@@ -1,0 +1,270 @@
+"""``gesturegen study serve``: the local web page on which participants rank the clips.
+
+Standard library only (:class:`http.server.ThreadingHTTPServer`): the page is a handful of
+local files and a JSON API, which needs no web framework. Routes:
+
+``GET /``                     the page (``static/index.html``)
+``GET /static/<name>``        the page's script and style (only files shipped in ``static/``)
+``GET /video/<clip id>``      a clip's video, ``video/mp4``, with HTTP Range support
+``GET /api/study``            the number of clips and the position labels
+``POST /api/session``         ``{"participant"}`` -> progress and the next unanswered clip
+``POST /api/answer``          ``{"participant", "clip", "ranking": ["B", "A", "C"]}`` (best
+                              first) -> stored at once; then progress and the next clip
+
+The manifest never leaves the server: the API speaks of clip ids and positions A/B/C only.
+Every bad request gets a 4xx status with ``{"error": "..."}``; an unexpected failure in a
+handler gives a 500 with a message, and the server keeps running.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import sys
+import threading
+from http import HTTPStatus
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from importlib import resources
+from pathlib import Path
+from urllib.parse import unquote, urlsplit
+
+from ..errors import StudyError
+from .store import (ANSWERS_DB, POSITIONS, AnswerStore, Manifest, check_participant,
+                    load_manifest, participant_order)
+
+MAX_BODY_BYTES = 16 * 1024
+CHUNK_BYTES = 256 * 1024
+_STATIC_TYPES = {".html": "text/html; charset=utf-8", ".js": "text/javascript; charset=utf-8",
+                 ".css": "text/css; charset=utf-8", ".svg": "image/svg+xml", ".png": "image/png"}
+_RANGE = re.compile(r"^bytes=(\d*)-(\d*)$")
+
+
+class _HTTPError(Exception):
+    def __init__(self, status: int, message: str):
+        super().__init__(message)
+        self.status = status
+        self.message = message
+
+
+class StudyApp:
+    """What the request handlers share: the manifest, the answer store, the static files."""
+
+    def __init__(self, study_dir: str | os.PathLike):
+        self.study_dir = Path(study_dir)
+        self.manifest: Manifest = load_manifest(self.study_dir)
+        self.store = AnswerStore(self.study_dir / ANSWERS_DB)
+        static = resources.files("gesturegen.study") / "static"
+        # A fixed table of the shipped files: a request can name nothing else.
+        self.static = {p.name: Path(str(p)) for p in static.iterdir()
+                       if p.is_file() and Path(p.name).suffix in _STATIC_TYPES}
+        if "index.html" not in self.static:
+            raise StudyError(str(static), "the study page is missing from the installation")
+        self.videos = {c.id: (self.study_dir / c.video).resolve() for c in self.manifest.clips}
+
+    def state(self, participant: str) -> dict:
+        """Progress of ``participant`` and the first clip of their order not yet answered."""
+        order = participant_order(participant, seed=self.manifest.seed, clip_ids=self.manifest.clip_ids)
+        done = self.store.answered(participant)
+        nxt = next(((i, c) for i, c in enumerate(order) if c not in done), None)
+        return {
+            "participant": participant,
+            "n_total": len(order),
+            "n_done": sum(c in done for c in order),
+            "next": None if nxt is None else {"clip": nxt[1], "trial": nxt[0], "video": f"/video/{nxt[1]}"},
+        }
+
+    def answer(self, body: dict) -> dict:
+        participant = _participant(body)
+        clip = body.get("clip")
+        if not isinstance(clip, str) or clip not in self.videos:
+            raise _HTTPError(HTTPStatus.NOT_FOUND, f"unknown clip {clip!r}")
+        ranking = body.get("ranking")
+        if (not isinstance(ranking, list) or not all(isinstance(p, str) for p in ranking)
+                or sorted(ranking) != sorted(POSITIONS)):
+            raise _HTTPError(HTTPStatus.BAD_REQUEST,
+                             f"ranking must list the positions {', '.join(POSITIONS)} once each, best first; "
+                             f"got {ranking!r}")
+        order = participant_order(participant, seed=self.manifest.seed, clip_ids=self.manifest.clip_ids)
+        stored = self.store.add(participant, clip, ranking, trial=order.index(clip))
+        return {"stored": stored, **({} if stored else {"note": "already answered; the first answer is kept"}),
+                **self.state(participant)}
+
+
+def _participant(body: dict) -> str:
+    try:
+        return check_participant(body.get("participant"))
+    except StudyError as exc:
+        raise _HTTPError(HTTPStatus.BAD_REQUEST, exc.message) from None
+
+
+class _Handler(BaseHTTPRequestHandler):
+    server_version = "gesturegen-study"
+    app: StudyApp            # set on the subclass made by make_server
+    quiet: bool = False
+
+    # ------------------------------------------------------------------ plumbing
+    def log_message(self, format, *args):  # noqa: A002 - http.server API
+        if not self.quiet:
+            sys.stderr.write(f"study: {self.address_string()} {format % args}\n")
+
+    def _send_json(self, status: int, obj: dict) -> None:
+        data = json.dumps(obj).encode()
+        self.send_response(status)
+        self.send_header("Content-Type", "application/json; charset=utf-8")
+        self.send_header("Content-Length", str(len(data)))
+        self.send_header("Cache-Control", "no-store")
+        self.end_headers()
+        if self.command != "HEAD":
+            self.wfile.write(data)
+
+    def _guard(self, handler) -> None:
+        try:
+            handler()
+        except _HTTPError as exc:
+            self._send_json(exc.status, {"error": exc.message})
+        except (BrokenPipeError, ConnectionResetError):
+            pass  # the browser dropped the connection (it does so when seeking video)
+        except Exception as exc:  # noqa: BLE001 - a handler bug must not stop the study
+            self.log_message("internal error: %r", exc)
+            try:
+                self._send_json(HTTPStatus.INTERNAL_SERVER_ERROR, {"error": f"internal error: {exc}"})
+            except OSError:
+                pass
+
+    def _path(self) -> str:
+        return unquote(urlsplit(self.path).path)
+
+    # ------------------------------------------------------------------ verbs
+    def do_GET(self) -> None:  # noqa: N802 - http.server API
+        self._guard(self._get)
+
+    def do_HEAD(self) -> None:  # noqa: N802
+        self._guard(self._get)
+
+    def do_POST(self) -> None:  # noqa: N802
+        self._guard(self._post)
+
+    def _get(self) -> None:
+        path = self._path()
+        if path in ("/", "/index.html"):
+            return self._send_file(self.app.static["index.html"], _STATIC_TYPES[".html"])
+        if path.startswith("/static/"):
+            name = path[len("/static/"):]
+            if name not in self.app.static:
+                raise _HTTPError(HTTPStatus.NOT_FOUND, f"no such file {name!r}")
+            f = self.app.static[name]
+            return self._send_file(f, _STATIC_TYPES[f.suffix])
+        if path.startswith("/video/"):
+            clip = path[len("/video/"):]
+            if clip not in self.app.videos:
+                raise _HTTPError(HTTPStatus.NOT_FOUND, f"unknown clip {clip!r}")
+            return self._send_file(self.app.videos[clip], "video/mp4", ranges=True)
+        if path == "/api/study":
+            return self._send_json(HTTPStatus.OK, {"n_clips": len(self.app.manifest.clips),
+                                                   "positions": list(POSITIONS)})
+        if path == "/favicon.ico":
+            self.send_response(HTTPStatus.NO_CONTENT)
+            self.end_headers()
+            return None
+        raise _HTTPError(HTTPStatus.NOT_FOUND, f"no such page {path!r}")
+
+    def _post(self) -> None:
+        path = self._path()
+        if path not in ("/api/session", "/api/answer"):
+            raise _HTTPError(HTTPStatus.NOT_FOUND, f"no such endpoint {path!r}")
+        body = self._read_json()
+        if path == "/api/session":
+            return self._send_json(HTTPStatus.OK, self.app.state(_participant(body)))
+        return self._send_json(HTTPStatus.OK, self.app.answer(body))
+
+    def _read_json(self) -> dict:
+        length = self.headers.get("Content-Length")
+        if length is None or not length.isdigit():
+            raise _HTTPError(HTTPStatus.LENGTH_REQUIRED, "a JSON body with Content-Length is required")
+        n = int(length)
+        if n > MAX_BODY_BYTES:
+            raise _HTTPError(HTTPStatus.REQUEST_ENTITY_TOO_LARGE, f"body over {MAX_BODY_BYTES} bytes")
+        raw = self.rfile.read(n)
+        try:
+            body = json.loads(raw.decode("utf-8"))
+        except (UnicodeDecodeError, ValueError) as exc:
+            raise _HTTPError(HTTPStatus.BAD_REQUEST, f"body is not valid JSON ({exc})") from None
+        if not isinstance(body, dict):
+            raise _HTTPError(HTTPStatus.BAD_REQUEST, "body must be a JSON object")
+        return body
+
+    def _send_file(self, path: Path, content_type: str, *, ranges: bool = False) -> None:
+        size = path.stat().st_size
+        start, end, status = 0, size - 1, HTTPStatus.OK
+        header = self.headers.get("Range") if ranges else None
+        if header is not None:
+            start, end = _parse_range(header, size)
+            status = HTTPStatus.PARTIAL_CONTENT
+        self.send_response(status)
+        self.send_header("Content-Type", content_type)
+        self.send_header("Content-Length", str(end - start + 1))
+        self.send_header("Cache-Control", "no-cache")
+        if ranges:
+            self.send_header("Accept-Ranges", "bytes")
+        if status == HTTPStatus.PARTIAL_CONTENT:
+            self.send_header("Content-Range", f"bytes {start}-{end}/{size}")
+        self.end_headers()
+        if self.command == "HEAD":
+            return
+        with open(path, "rb") as f:
+            f.seek(start)
+            left = end - start + 1
+            while left > 0:
+                chunk = f.read(min(CHUNK_BYTES, left))
+                if not chunk:
+                    break
+                self.wfile.write(chunk)
+                left -= len(chunk)
+
+
+def _parse_range(header: str, size: int) -> tuple[int, int]:
+    """First and last byte of a single ``bytes=`` range (RFC 9110 section 14.1.2)."""
+    m = _RANGE.match(header.strip())
+    if m is None or (m.group(1) == "" and m.group(2) == ""):
+        raise _HTTPError(HTTPStatus.REQUESTED_RANGE_NOT_SATISFIABLE, f"unsupported Range {header!r}")
+    if m.group(1) == "":                       # bytes=-N: the last N bytes
+        start, end = max(size - int(m.group(2)), 0), size - 1
+    else:
+        start = int(m.group(1))
+        end = min(int(m.group(2)), size - 1) if m.group(2) else size - 1
+    if start >= size or start > end:
+        raise _HTTPError(HTTPStatus.REQUESTED_RANGE_NOT_SATISFIABLE,
+                         f"Range {header!r} does not fit a file of {size} bytes")
+    return start, end
+
+
+def make_server(study_dir: str | os.PathLike, *, host: str = "127.0.0.1", port: int = 8000,
+                quiet: bool = False) -> ThreadingHTTPServer:
+    """A ready (bound, not yet serving) study server; ``port=0`` picks a free port.
+
+    Call ``serve_forever()`` on it (e.g. in a thread) and ``shutdown()`` to stop it.
+    """
+    app = StudyApp(study_dir)
+    handler = type("StudyHandler", (_Handler,), {"app": app, "quiet": quiet})
+    try:
+        server = ThreadingHTTPServer((host, port), handler)
+    except OSError as exc:
+        raise StudyError(f"{host}:{port}", f"cannot listen there ({exc.strerror or exc}); "
+                                           "choose another --port or --host") from None
+    server.daemon_threads = True
+    return server
+
+
+def serve(study_dir: str | os.PathLike, *, host: str = "127.0.0.1", port: int = 8000,
+          ready: threading.Event | None = None) -> None:
+    """Serve the study page until interrupted (Ctrl-C). Answers go to ``answers.sqlite``."""
+    server = make_server(study_dir, host=host, port=port)
+    h, p = server.server_address[:2]
+    sys.stderr.write(f"study: serving {Path(study_dir)} on http://{h}:{p}/ (Ctrl-C stops)\n")
+    if ready is not None:
+        ready.set()
+    try:
+        server.serve_forever()
+    finally:
+        server.server_close()
