@@ -26,6 +26,8 @@ References
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from scipy import linalg, signal
 
@@ -41,7 +43,7 @@ KINETIC_HOP_S = 0.5
 
 # ---------------------------------------------------------------------- kinematics
 def wrist_positions(motion, wrist_joints) -> np.ndarray:
-    """World positions of the named joints of a Motion.
+    """World positions of the named joints of a Motion (forward kinematics of their chains only).
 
     Parameters
     ----------
@@ -53,8 +55,9 @@ def wrist_positions(motion, wrist_joints) -> np.ndarray:
     -------
     np.ndarray [shape=(F, len(wrist_joints), 3)], file units
     """
-    idx = [motion.skeleton.index(name) for name in wrist_joints]
-    return motion.world_positions()[:, idx]
+    from ..motion.kinematics import joint_positions
+
+    return joint_positions(motion.skeleton, motion.values, list(wrist_joints))
 
 
 def _derivative(x: np.ndarray, *, fps: float, order: int) -> np.ndarray:
@@ -160,7 +163,8 @@ def hellinger_distance(p: np.ndarray, q: np.ndarray) -> float:
     q = np.asarray(q, dtype=np.float64)
     p, q = p / p.sum(), q / q.sum()
     bc = float(np.sum(np.sqrt(p * q)))
-    return float(np.sqrt(max(0.0, 1.0 - bc)))
+    gap = 1.0 - bc
+    return 0.0 if gap < 1e-12 else float(np.sqrt(gap))   # below 1e-12 is rounding of identical histograms
 
 
 # ---------------------------------------------------------------------- synchrony
@@ -322,7 +326,10 @@ def frechet_distance(mu1: np.ndarray, cov1: np.ndarray, mu2: np.ndarray, cov2: n
     mu1, mu2 = np.atleast_1d(mu1).astype(np.float64), np.atleast_1d(mu2).astype(np.float64)
     cov1, cov2 = np.atleast_2d(cov1).astype(np.float64), np.atleast_2d(cov2).astype(np.float64)
     diff = mu1 - mu2
-    covmean = linalg.sqrtm(cov1 @ cov2)
+    with warnings.catch_warnings():
+        # a singular product (e.g. a still pose: zero covariance) is legitimate; checked below
+        warnings.simplefilter("ignore", linalg.LinAlgWarning)
+        covmean = linalg.sqrtm(cov1 @ cov2)
     if not np.all(np.isfinite(covmean)):
         ridge = 1e-6 * np.eye(cov1.shape[0])
         covmean = linalg.sqrtm((cov1 + ridge) @ (cov2 + ridge))

@@ -1,0 +1,78 @@
+"""``gesturegen evaluate CORPUS [--model MODEL] [--clips N] [--clip-s 2..7] [--seed N] -o REPORT_DIR``."""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from pathlib import Path
+
+from ..errors import ConfigError, ModelError
+
+
+def parse_clip_s(text: str) -> tuple[float, float]:
+    """"2..7", "2-7", "2,7" or "5" (fixed length) -> (shortest, longest) seconds."""
+    parts = [p for p in re.split(r"\.\.|,|(?<=\d)-(?=\d)", text.strip()) if p != ""]
+    try:
+        vals = [float(p) for p in parts]
+    except ValueError:
+        vals = []
+    if len(vals) == 1:
+        vals = vals * 2
+    if len(vals) != 2 or not (0 < vals[0] <= vals[1]):
+        raise ConfigError("--clip-s", f"expected SHORTEST..LONGEST seconds like 2..7 (or one length), got {text!r}")
+    return vals[0], vals[1]
+
+
+def default_model():
+    """The shipped default model's path (``gesturegen.models.default_model_path``)."""
+    try:
+        from ..models import default_model_path
+    except ImportError:
+        raise ModelError(None, "no default model is shipped with this installation; "
+                               "pass --model MODEL (a folder written by `gesturegen train`)") from None
+    path = Path(default_model_path())
+    if not path.exists():
+        raise ModelError(path, "the default model is missing; pass --model MODEL")
+    return path
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "evaluate",
+        help="original vs generated vs mismatched (and baselines) on held-out speech, a report",
+        description="Measure a model on a corpus's held-out speech against the original motion, real "
+                    "motion from another part of the recording (mismatched), a segment-selection "
+                    "baseline and the neutral pose: synchrony, beat alignment, naturalness "
+                    "(Hellinger, jerk, acceleration), Fréchet kinetic distance and diversity, with "
+                    "bootstrap intervals and paired tests. Writes report.md, report.json and plots.")
+    p.add_argument("corpus", metavar="CORPUS", help="a corpus folder written by `gesturegen prepare`")
+    p.add_argument("--model", metavar="MODEL", default=None,
+                   help="a model folder written by `gesturegen train` (default: the shipped model)")
+    p.add_argument("--baselines-only", action="store_true",
+                   help="evaluate without a model (original, mismatched, segment selection, neutral pose)")
+    p.add_argument("--clips", type=int, default=40, metavar="N", help="random held-out clips (default 40)")
+    p.add_argument("--clip-s", default="2..7", metavar="A..B", help="clip length range in seconds (default 2..7)")
+    p.add_argument("--seed", type=int, default=0, help="seed of clips, generation and bootstrap (default 0)")
+    p.add_argument("--gibbs-steps", type=int, default=30, metavar="K", help="Gibbs steps per frame (default 30)")
+    p.add_argument("-o", "--output", metavar="REPORT_DIR", required=True, help="folder for the report")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..data.corpus import Corpus
+    from ..evaluation.evaluate import evaluate
+    from ..evaluation.report import format_table
+
+    clip_s = parse_clip_s(args.clip_s)
+    corpus = Corpus.load(args.corpus)
+    model = None
+    if not args.baselines_only:
+        from ..models import GestureModel
+
+        model = GestureModel.load(args.model if args.model is not None else default_model())
+    result = evaluate(corpus, model, n_clips=args.clips, clip_s=clip_s, seed=args.seed,
+                      out_dir=args.output, gibbs_steps=args.gibbs_steps)
+    sys.stdout.write(format_table(result))
+    sys.stderr.write(f"wrote {args.output}/report.md, report.json and plots\n")
+    return 0

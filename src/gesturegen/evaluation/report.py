@@ -1,0 +1,215 @@
+"""The evaluation report: ``report.json`` (everything), ``report.md`` (tables) and PNG plots.
+
+``report.json`` holds the result dict of :func:`gesturegen.evaluation.evaluate.evaluate`
+with NaN written as ``null``:
+
+* ``config`` — clip draw, seeds, metric constants, the shared histogram bin edges;
+* ``conditions`` — the conditions evaluated, in table order;
+* ``clips`` — per clip: held-out stretch, start (frames within the stretch, and seconds in
+  the recording), length, the mismatched part's start frame in the source;
+* ``per_clip`` — condition -> metric -> one value per clip;
+* ``summary`` — condition -> metric -> {mean, lo, hi, n}: mean and percentile-bootstrap 95 %
+  interval over clips;
+* ``set_level`` — condition -> Fréchet kinetic distance to the original (with interval) and
+  diversity;
+* ``tests`` — "a_vs_b" -> metric -> paired t-test, Wilcoxon signed-rank, Cohen's d_z;
+* ``whole`` — per held-out stretch, condition -> the metrics over the whole stretch (the
+  numbers of DESIGN.md's prototype table), with r per lag and the speed histogram.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+
+import numpy as np
+
+from .._atomic import atomic_dir
+
+LABELS = {"original": "original", "generated": "generated", "mismatched": "mismatched",
+          "segment_selection": "segment selection", "neutral": "neutral pose",
+          "original_arms": "original arms, neutral body"}
+METRIC_LABELS = {
+    "sync_r": "synchrony r (best lag)", "sync_lag_s": "best lag (s, + = motion after speech)",
+    "beat_alignment": "beat alignment (BEAT, σ 0.3 s)", "speed_std_cm_s": "wrist-speed std (cm/s)",
+    "mean_speed_cm_s": "mean wrist speed (cm/s)", "mean_accel_cm_s2": "mean acceleration (cm/s²)",
+    "mean_jerk_cm_s3": "mean jerk (cm/s³)", "hellinger_speed": "Hellinger, speed hist. to original",
+    "hellinger_accel": "Hellinger, accel. hist. to original",
+}
+PLOTS = ("distributions.png", "speed_histograms.png", "synchrony_lags.png")
+
+
+def to_jsonable(x):
+    """Arrays -> lists, numpy scalars -> Python, NaN/inf -> None (strict JSON)."""
+    if isinstance(x, dict):
+        return {str(k): to_jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [to_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return to_jsonable(x.tolist())
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        return float(x) if math.isfinite(float(x)) else None
+    return x
+
+
+def _num(x, digits: int = 3) -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "—"
+    a = abs(x)
+    if a != 0 and (a >= 1000 or a < 10 ** -digits):
+        return f"{x:.3g}"
+    return f"{x:.{digits}f}" if a < 10 else f"{x:.1f}"
+
+
+def _ci(c: dict) -> str:
+    """"mean [lo, hi]", or the mean alone when there is no interval (None or NaN bounds)."""
+    lo, hi = c.get("lo"), c.get("hi")
+    if lo is None or hi is None or not (math.isfinite(lo) and math.isfinite(hi)):
+        return _num(c.get("mean"))
+    return f"{_num(c['mean'])} [{_num(lo)}, {_num(hi)}]"
+
+
+def whole_table(result: dict) -> str:
+    """Markdown table of the whole held-out stretches (the prototype table's measures)."""
+    lines = []
+    for w in result["whole"]:
+        lines.append(f"Held-out {w['recording']} from frame {w['start_frame']} ({w['seconds']:.1f} s):\n")
+        lines.append("| motion | r (best lag) | lag (s) | wrist-speed std (cm/s) | Hellinger speed | "
+                     "Hellinger accel | mean accel (cm/s²) | mean jerk (cm/s³) | beat alignment |")
+        lines.append("| --- " * 9 + "|")
+        for c in result["conditions"]:
+            m = w["conditions"][c]
+            lines.append(f"| {LABELS[c]} | {_num(m['sync_r'])} | {_num(m['sync_lag_s'], 2)} | "
+                         f"{_num(m['speed_std_cm_s'], 1)} | {_num(m['hellinger_speed'])} | "
+                         f"{_num(m['hellinger_accel'])} | {_num(m['mean_accel_cm_s2'], 1)} | "
+                         f"{_num(m['mean_jerk_cm_s3'], 1)} | {_num(m['beat_alignment'])} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def clip_table(result: dict) -> str:
+    """Markdown table: metric rows, condition columns, mean [95 % bootstrap interval] over clips."""
+    conds = result["conditions"]
+    n = len(result["clips"])
+    lines = [f"Over {n} clips of {result['config']['clip_s'][0]:g}–{result['config']['clip_s'][1]:g} s "
+             "(mean [95 % bootstrap interval]):\n",
+             "| metric | " + " | ".join(LABELS[c] for c in conds) + " |",
+             "| --- " * (len(conds) + 1) + "|"]
+    for m in METRIC_LABELS:
+        lines.append(f"| {METRIC_LABELS[m]} | " + " | ".join(_ci(result["summary"][c][m]) for c in conds) + " |")
+    sl = result["set_level"]
+    lines.append("| Fréchet kinetic distance to original | " +
+                 " | ".join(_ci(sl[c]["frechet_kinetic"]) for c in conds) + " |")
+    lines.append("| diversity (mean pairwise, original-std units) | " +
+                 " | ".join(_num(sl[c]["diversity"]) for c in conds) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def tests_table(result: dict) -> str:
+    """Markdown table of the paired tests (a − b per clip)."""
+    lines = ["| comparison | metric | mean a − b | p (paired t) | p (Wilcoxon) | Cohen's d_z |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    for pair, per_metric in result["tests"].items():
+        a, b = pair.split("_vs_")
+        for m in ("sync_r", "beat_alignment", "hellinger_speed", "speed_std_cm_s", "mean_jerk_cm_s3"):
+            t = per_metric[m]
+            lines.append(f"| {LABELS[a]} vs {LABELS[b]} | {METRIC_LABELS[m]} | {_num(t['mean_diff'])} | "
+                         f"{_num(t['p_t'], 4)} | {_num(t['p_wilcoxon'], 4)} | {_num(t['cohen_dz'], 2)} |")
+    return "\n".join(lines) + "\n"
+
+
+def format_table(result: dict) -> str:
+    """The tables printed by ``gesturegen evaluate``."""
+    return whole_table(result) + "\n" + clip_table(result)
+
+
+def markdown(result: dict) -> str:
+    cfg = result["config"]
+    parts = [
+        "# gesturegen evaluation\n",
+        f"Model: {cfg['model'] or 'none (baselines only)'}; {len(result['clips'])} clips of "
+        f"{cfg['clip_s'][0]:g}–{cfg['clip_s'][1]:g} s, seed {cfg['seed']}, {cfg['fps']:g} fps, "
+        f"wrists {', '.join(cfg['wrist_joints'])}, Gibbs steps {cfg['gibbs_steps']}.\n",
+        "## Whole held-out speech\n", whole_table(result),
+        "## Clips\n", clip_table(result),
+        "## Paired tests\n", tests_table(result),
+        "## Definitions\n",
+        "- synchrony r: Pearson r of Praat intensity (dB) with the summed wrist speed, at the lag "
+        f"within ±{cfg['sync_max_lag_s']:g} s that maximises r; a positive lag means the motion comes "
+        "after the speech.\n"
+        f"- beat alignment: BEAT's beat consistency (Liu et al. 2022), σ = {cfg['beat_sigma_s']:g} s; motion "
+        f"beats = summed-wrist-speed minima with prominence ≥ {cfg['motion_beat_prominence_cm_s']:g} cm/s, "
+        f"prosodic peaks = intensity maxima with prominence ≥ {cfg['prosody_peak_prominence_db']:g} dB.\n"
+        "- Hellinger: distance of per-wrist speed (acceleration) histograms to the original's, 30 shared "
+        "bins from 0 to the original's 99.5th percentile (GENEA 2020 numerical evaluation).\n"
+        "- mean acceleration / jerk: averaged over frames and both wrists (GENEA); derivatives by "
+        "central differences at the corpus fps.\n"
+        f"- Fréchet kinetic distance: Fréchet distance between Gaussians of per-window "
+        f"({cfg['kinetic_window_s']:g} s, hop {cfg['kinetic_hop_s']:g} s) means and stds of speed, "
+        "acceleration and jerk per wrist, z-scored by the original's windows.\n"
+        "- diversity: mean pairwise distance between clips' mean kinetic features, in units of the "
+        "original's across-clip std.\n"
+        "- Clips overlap within the held-out speech, so the intervals and p-values describe these "
+        "clips, not independent recordings.\n",
+    ]
+    if result.get("notes"):
+        parts += ["## Notes\n", "".join(f"- {n}\n" for n in result["notes"])]
+    parts += ["## Plots\n", "".join(f"- `{p}`\n" for p in PLOTS)]
+    return "\n".join(parts)
+
+
+def _plots(result: dict, folder) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    conds = result["conditions"]
+    names = [LABELS[c] for c in conds]
+    metrics = list(METRIC_LABELS)
+    fig, axes = plt.subplots(3, 3, figsize=(15, 12))
+    for ax, m in zip(axes.ravel(), metrics):
+        data = [np.asarray([v for v in result["per_clip"][c][m] if v is not None and np.isfinite(v)])
+                for c in conds]
+        ax.boxplot([d if d.size else np.array([np.nan]) for d in data], showmeans=True)
+        ax.set_xticks(range(1, len(conds) + 1), names, rotation=30, ha="right", fontsize=8)
+        ax.set_title(METRIC_LABELS[m], fontsize=10)
+    fig.suptitle("Per-clip metrics by condition")
+    fig.tight_layout()
+    fig.savefig(folder / "distributions.png", dpi=80)
+    plt.close(fig)
+
+    edges = np.asarray(result["config"]["speed_bin_edges_cm_s"])
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    w0 = result["whole"][0]
+    for name, xlabel, ylabel, title, key_x, key_y in (
+            ("speed_histograms.png", "wrist speed (cm/s; last bin open-ended)", "fraction of frames",
+             f"Speed histograms, whole held-out {w0['recording']}", None, "_speed_hist"),
+            ("synchrony_lags.png", "lag (s; + = motion after speech)",
+             "Pearson r, intensity vs summed wrist speed", "Synchrony by lag", "_lags_s", "_r_per_lag")):
+        fig, ax = plt.subplots(figsize=(7, 4.5))
+        for c in conds:
+            m = w0["conditions"][c]
+            x = centres if key_x is None else np.asarray(m[key_x], dtype=float)
+            y = np.asarray([np.nan if v is None else v for v in m[key_y]], dtype=float)
+            ax.plot(x, y, marker="." if key_x is None else None, label=LABELS[c])
+        if key_x is not None:
+            ax.axvline(0.0, color="0.7", lw=0.8)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.set_title(title)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(folder / name, dpi=80)
+        plt.close(fig)
+
+
+def write_report(result: dict, out_dir: str | os.PathLike) -> None:
+    """Write ``report.json``, ``report.md`` and the PNG plots into ``out_dir`` atomically."""
+    with atomic_dir(out_dir) as tmp:
+        (tmp / "report.json").write_text(json.dumps(to_jsonable(result), indent=1, allow_nan=False))
+        (tmp / "report.md").write_text(markdown(to_jsonable(result)))
+        _plots(to_jsonable(result), tmp)

@@ -1,0 +1,241 @@
+"""End-to-end `evaluate` on a small synthetic corpus (real BVH + WAV files, real Praat).
+
+The synthetic speaker moves the right arm with the loudness of its speech, so the original
+motion is synchronous with the audio and real motion from another part of the recording is
+not. These tests need the motion, audio and kinematics modules; they skip until those land.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("gesturegen.motion.bvh")
+pytest.importorskip("gesturegen.motion.kinematics")
+pytest.importorskip("gesturegen.audio.prosody")
+sf = pytest.importorskip("soundfile")
+
+from gesturegen.audio.prosody import extract_prosody  # noqa: E402
+from gesturegen.data.corpus import Corpus, Recording, Segment  # noqa: E402
+from gesturegen.errors import ConfigError, CorpusError  # noqa: E402
+from gesturegen.evaluation import evaluate  # noqa: E402
+from gesturegen.evaluation.evaluate import CLIP_METRICS  # noqa: E402
+from gesturegen.motion.bvh import write_bvh  # noqa: E402
+from gesturegen.motion.types import Motion, Skeleton  # noqa: E402
+
+FPS = 30.0
+SR = 16000
+N_TOTAL = 600          # 20 s
+HOLDOUT = 240          # the last 8 s
+W = 5                  # label window
+
+
+def _skeleton() -> Skeleton:
+    names = ["Hips", "RightShoulder", "RightArm", "RightForeArm", "RightHand",
+             "LeftShoulder", "LeftArm", "LeftForeArm", "LeftHand"]
+    parents = np.array([-1, 0, 1, 2, 3, 0, 5, 6, 7])
+    offsets = np.array([[0, 100, 0], [-15, 40, 0], [-10, 0, 0], [-25, 0, 0], [-25, 0, 0],
+                        [15, 40, 0], [10, 0, 0], [25, 0, 0], [25, 0, 0]], dtype=float)
+    rot = ("Zrotation", "Yrotation", "Xrotation")
+    channels = [("Xposition", "Yposition", "Zposition") + rot] + [rot] * 8
+    return Skeleton(names, parents, offsets, channels, {4: np.array([-10.0, 0, 0]), 8: np.array([10.0, 0, 0])})
+
+
+def _envelope(rng, n_frames):
+    """A syllable-like loudness envelope per frame in [0, 1] with pauses."""
+    t = np.arange(n_frames) / FPS
+    syll = 0.5 + 0.5 * np.sin(2 * np.pi * 3.0 * t + rng.uniform(0, 6.28))
+    phrase = (np.sin(2 * np.pi * 0.23 * t + rng.uniform(0, 6.28)) > -0.3).astype(float)
+    raw = syll * phrase * rng.uniform(0.6, 1.0, n_frames)
+    k = np.hanning(5)
+    return np.convolve(raw, k / k.sum(), mode="same")
+
+
+@pytest.fixture(scope="module")
+def synthetic(tmp_path_factory):
+    rng = np.random.default_rng(11)
+    folder = tmp_path_factory.mktemp("synthetic_corpus")
+    env = _envelope(rng, N_TOTAL)
+    # audio: a 180 Hz voice-like tone with harmonics, amplitude = envelope
+    t = np.arange(int(N_TOTAL / FPS * SR)) / SR
+    amp = np.interp(t, np.arange(N_TOTAL) / FPS, env)
+    voice = sum(np.sin(2 * np.pi * 180.0 * h * t) / h for h in (1, 2, 3))
+    audio = (0.3 * amp * voice + 1e-4 * rng.normal(size=t.size)).astype(np.float32)
+    wav = folder / "spk.wav"
+    sf.write(wav, audio, SR)
+    skel = _skeleton()
+    values = np.zeros((N_TOTAL, skel.n_channels))
+    values[:, 1] = 100.0
+    # right arm (elbow, shoulder) swings with the speech's loudness, the left drifts slowly
+    values[:, 6 + 9 + 0] = 60.0 * env + 3.0 * rng.normal(size=N_TOTAL).cumsum() * 0.05   # RightForeArm Z
+    values[:, 6 + 6 + 1] = 40.0 * env                                                   # RightArm Y
+    values[:, 6 + 21 + 0] = 10.0 * np.sin(2 * np.pi * 0.1 * np.arange(N_TOTAL) / FPS)    # LeftForeArm Z
+    bvh = folder / "spk.bvh"
+    write_bvh(bvh, Motion(skel, values, 1.0 / FPS))
+
+    pros = extract_prosody(audio, sr=SR, fps=FPS, n_frames=N_TOTAL)
+    from gesturegen.data.labels import prosody_windows
+
+    labels = np.concatenate([prosody_windows(pros.pitch, pros.intensity, window=W),
+                             np.zeros((N_TOTAL, 4))], axis=1).astype(np.float32)
+    ci = np.arange(6, skel.n_channels)            # every rotation channel of the arm joints
+    cut = N_TOTAL - HOLDOUT
+    train = values[:cut]
+    corpus = Corpus(
+        fps=FPS, skeleton=skel, channel_index=ci, neutral_pose=np.median(train, axis=0),
+        mean=train[:, ci].mean(0), std=train[:, ci].std(0) + 1e-6, max_wrist_accel=1e4,
+        wrist_joints=("RightHand", "LeftHand"), label_window=W,
+        segments=[Segment("spk", 0, train[:, ci], labels[:cut], "train"),
+                  Segment("spk", cut, values[cut:, ci], labels[cut:], "holdout", full_motion=values[cut:])],
+        recordings=[Recording("spk", str(bvh), str(wav), N_TOTAL, cut / FPS, HOLDOUT / FPS)],
+        config={"prosody": {"pitch_floor_hz": 75.0, "pitch_ceiling_hz": 600.0,
+                            "intensity_min_pitch_hz": 100.0, "time_step_s": None}})
+    path = corpus.save(folder / "corpus")
+    return {"path": path, "corpus": Corpus.load(path), "values": values, "folder": folder}
+
+
+class RecordedMotion:
+    """A known-answer stand-in for a generator: returns the recorded motion of the held-out span.
+
+    Evaluating it must give exactly the original's numbers (checks the generated wiring).
+    """
+
+    def __init__(self, values, start_frame):
+        self.values, self.start_frame = values, start_frame
+        self.calls = []
+
+    def generate(self, audio, *, sr=None, seed=None, gibbs_steps=30, **kw):
+        self.calls.append((len(audio), sr, seed, gibbs_steps))
+        n = int(round(len(audio) / sr * FPS))
+        return Motion(_skeleton(), self.values[self.start_frame: self.start_frame + n], 1.0 / FPS)
+
+
+def test_evaluate_baselines_report(synthetic, tmp_path):
+    out = tmp_path / "report"
+    res = evaluate(synthetic["corpus"], None, n_clips=8, clip_s=(2, 5), seed=3, out_dir=out, n_boot=300,
+                   progress=False)
+    assert res["conditions"] == ["original", "mismatched", "segment_selection", "neutral", "original_arms"]
+    for name in ("report.md", "report.json", "distributions.png", "speed_histograms.png", "synchrony_lags.png"):
+        assert (out / name).stat().st_size > 0
+    data = json.loads((out / "report.json").read_text())      # strict JSON (no NaN)
+    assert len(data["clips"]) == 8
+    whole = res["whole"][0]["conditions"]
+    # the synthetic speaker's arm follows its loudness; mismatched real motion does not
+    assert whole["original"]["sync_r"] > 0.6
+    assert whole["original"]["sync_r"] > whole["mismatched"]["sync_r"] + 0.3
+    assert whole["original"]["hellinger_speed"] == pytest.approx(0.0, abs=1e-12)
+    assert whole["neutral"]["sync_r"] == 0.0 and whole["neutral"]["mean_jerk_cm_s3"] == pytest.approx(0.0, abs=1e-9)
+    assert whole["neutral"]["hellinger_speed"] > 0.2
+    # clips: lengths in range, mismatched parts outside the held-out stretch, same length
+    for clip in res["clips"]:
+        assert 60 <= clip["n_frames"] <= 150
+        assert clip["mismatch_start"] + clip["n_frames"] <= N_TOTAL - HOLDOUT
+    s = res["summary"]
+    assert s["original"]["sync_r"]["mean"] > s["mismatched"]["sync_r"]["mean"]
+    assert s["original"]["sync_r"]["lo"] <= s["original"]["sync_r"]["mean"] <= s["original"]["sync_r"]["hi"]
+    assert res["set_level"]["original"]["frechet_kinetic"]["mean"] == pytest.approx(0.0, abs=1e-6)
+    assert res["set_level"]["neutral"]["frechet_kinetic"]["mean"] > 1.0
+    assert "original_vs_mismatched" in res["tests"] and "generated_vs_mismatched" not in res["tests"]
+    assert "source BVH" in " ".join(res["notes"])
+    md = (out / "report.md").read_text()
+    assert "| original |" in md and "segment selection" in md
+
+
+def test_evaluate_is_seeded(synthetic):
+    kw = dict(n_clips=4, clip_s=(2, 3), n_boot=100, progress=False)
+    a = evaluate(synthetic["corpus"], None, seed=5, **kw)
+    b = evaluate(synthetic["corpus"], None, seed=5, **kw)
+    c = evaluate(synthetic["corpus"], None, seed=6, **kw)
+    assert a["clips"] == b["clips"] and a["clips"] != c["clips"]
+    assert a["per_clip"]["mismatched"]["sync_r"] == b["per_clip"]["mismatched"]["sync_r"]
+
+
+def test_generated_condition_wiring_with_recorded_motion(synthetic):
+    gen = RecordedMotion(synthetic["values"], N_TOTAL - HOLDOUT)
+    res = evaluate(synthetic["corpus"], gen, n_clips=5, clip_s=(2, 4), seed=1, gibbs_steps=7, n_boot=100,
+                   progress=False)
+    assert gen.calls and gen.calls[0][1] == SR and gen.calls[0][3] == 7
+    assert "generated" in res["conditions"]
+    for m in CLIP_METRICS:
+        np.testing.assert_allclose(res["per_clip"]["generated"][m], res["per_clip"]["original"][m],
+                                   atol=1e-9, equal_nan=True)
+    t = res["tests"]["generated_vs_original"]["sync_r"]
+    assert t["p_t"] == 1.0 and t["cohen_dz"] == 0.0
+    assert "generated_vs_mismatched" in res["tests"]
+
+
+@pytest.mark.parametrize("kw, err, match", [
+    (dict(clip_s=(3, 2)), ConfigError, "clip-s"),
+    (dict(n_clips=1), ConfigError, "at least 2"),
+    (dict(clip_s=(30, 40)), CorpusError, "shorter than the shortest clip"),
+])
+def test_bad_settings(synthetic, kw, err, match):
+    with pytest.raises(err, match=match):
+        evaluate(synthetic["corpus"], None, progress=False, **kw)
+
+
+def test_existing_report_untouched_on_failure(synthetic, tmp_path):
+    out = tmp_path / "report"
+    out.mkdir()
+    (out / "keep.txt").write_text("old")
+    with pytest.raises(CorpusError):
+        evaluate(synthetic["corpus"], None, clip_s=(30, 40), out_dir=out, progress=False)
+    assert (out / "keep.txt").read_text() == "old"
+
+
+def test_cli_baselines_only(synthetic, tmp_path, capsys):
+    from gesturegen.cli import main
+
+    out = tmp_path / "cli_report"
+    rc = main(["evaluate", str(synthetic["path"]), "--baselines-only", "--clips", "4", "--clip-s", "2..3",
+               "--seed", "2", "-o", str(out)])
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert "r (best lag)" in printed and "mismatched" in printed
+    assert (out / "report.json").is_file()
+    rc = main(["evaluate", str(synthetic["path"]), "--baselines-only", "--clip-s", "7..2", "-o", str(out)])
+    assert rc == 2
+    assert "error: --clip-s" in capsys.readouterr().err
+
+
+def test_cli_parse_clip_s():
+    from gesturegen.cli.evaluate import parse_clip_s
+
+    assert parse_clip_s("2..7") == (2.0, 7.0)
+    assert parse_clip_s("2-7") == (2.0, 7.0)
+    assert parse_clip_s("1.5,3") == (1.5, 3.0)
+    assert parse_clip_s("4") == (4.0, 4.0)
+    with pytest.raises(ConfigError, match="SHORTEST..LONGEST"):
+        parse_clip_s("abc")
+
+
+def test_default_model_end_to_end(tmp_path, zeggs_bvh):
+    """With the shipped model and the real ZEGGS data (skips until both exist)."""
+    models = pytest.importorskip("gesturegen.models")
+    if not hasattr(models, "default_model_path") or not hasattr(models, "GestureModel"):
+        pytest.skip("no default model yet")
+    prepare = pytest.importorskip("gesturegen.data.prepare")
+    if not hasattr(prepare, "prepare"):
+        pytest.skip("corpus preparation not available yet")
+    from pathlib import Path
+
+    path = Path(models.default_model_path())
+    if not path.exists():
+        pytest.skip(f"default model not built: {path}")
+    corpus = prepare.prepare(zeggs_bvh.parent, tmp_path / "corpus")
+    model = models.GestureModel.load(path)
+    res = evaluate(corpus, model, n_clips=6, seed=0, out_dir=tmp_path / "report", n_boot=200, progress=False)
+    assert "generated" in res["conditions"]
+    assert np.isfinite(res["whole"][0]["conditions"]["generated"]["sync_r"])
+
+
+def test_mismatched_falls_back_to_training_segments_without_bvh(synthetic, tmp_path):
+    from dataclasses import replace
+
+    c = synthetic["corpus"]
+    moved = replace(c, recordings=[replace(c.recordings[0], bvh_path=str(tmp_path / "gone.bvh"))])
+    res = evaluate(moved, None, n_clips=3, clip_s=(2, 3), n_boot=50, progress=False)
+    assert any("training segments" in n for n in res["notes"])
+    assert np.isfinite(res["whole"][0]["conditions"]["mismatched"]["speed_std_cm_s"])
