@@ -1,0 +1,371 @@
+"""Corpus preparation end to end: a tiny skeleton written here + tone bursts, and ZEGGS."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+import soundfile as sf
+
+from gesturegen.cli import main
+from gesturegen.data.channels import arm_joints, rotation_channel_index, unwrap_degrees
+from gesturegen.data.corpus import Corpus
+from gesturegen.data.prepare import PrepareWarning, build_corpus, find_pairs, prepare
+from gesturegen.errors import AudioError, BVHError, ConfigError, CorpusError
+from gesturegen.motion.kinematics import forward_kinematics
+
+SRC_FPS = 60.0
+DURATION_S = 12.0
+SR = 16000
+ROT = "Zrotation Yrotation Xrotation"
+# (name, parent, offset); arms hang down at rest: hand at y = 90, shoulder at y = 140
+JOINTS = [
+    ("Hips", None, (0, 100, 0)), ("Spine", "Hips", (0, 10, 0)),
+    ("RightShoulder", "Spine", (-5, 30, 0)), ("RightArm", "RightShoulder", (-10, 0, 0)),
+    ("RightForeArm", "RightArm", (0, -25, 0)), ("RightHand", "RightForeArm", (0, -25, 0)),
+    ("LeftShoulder", "Spine", (5, 30, 0)), ("LeftArm", "LeftShoulder", (10, 0, 0)),
+    ("LeftForeArm", "LeftArm", (0, -25, 0)), ("LeftHand", "LeftForeArm", (0, -25, 0)),
+    ("Head", "Spine", (0, 40, 0)),
+]
+N_CHANNELS = 6 + 3 * (len(JOINTS) - 1)
+# gesture stretches (s): raised arm; the 1-s one is too short to keep
+GESTURES = [(1.0, 4.5), (6.0, 7.0), (8.0, 11.0)]
+
+
+def _col(joint: str, channel: str) -> int:
+    """File column of a joint's rotation channel (the root has 3 position channels first)."""
+    i = [j[0] for j in JOINTS].index(joint)
+    return (3 if i == 0 else 6 + 3 * (i - 1)) + ROT.split().index(channel)
+
+
+def _bvh_text(values: np.ndarray, fps: float) -> str:
+    lines = ["HIERARCHY"]
+    children = {j[0]: [c[0] for c in JOINTS if c[1] == j[0]] for j in JOINTS}
+
+    def emit(name, d):
+        off = dict((j[0], j[2]) for j in JOINTS)[name]
+        ind = "\t" * d
+        lines.append(f"{ind}{'ROOT' if d == 0 else 'JOINT'} {name}")
+        lines.append(f"{ind}{{")
+        lines.append(f"{ind}\tOFFSET {off[0]:.4f} {off[1]:.4f} {off[2]:.4f}")
+        lines.append(f"{ind}\tCHANNELS " + ("6 Xposition Yposition Zposition " if d == 0 else "3 ") + ROT)
+        if children[name]:
+            for c in children[name]:
+                emit(c, d + 1)
+        else:
+            lines.append(f"{ind}\tEnd Site\n{ind}\t{{\n{ind}\t\tOFFSET 0 -5 0\n{ind}\t}}")
+        lines.append(f"{ind}}}")
+
+    emit("Hips", 0)
+    lines += ["MOTION", f"Frames: {values.shape[0]}", f"Frame Time: {1.0 / fps:.7f}"]
+    lines += [" ".join(f"{v:.6f}" for v in row) for row in values]
+    return "\n".join(lines) + "\n"
+
+
+def _raise_profile(t: np.ndarray, spans) -> np.ndarray:
+    """0 at rest, 1 during a gesture, with 0.25 s raised-cosine ramps."""
+    out = np.zeros_like(t)
+    ramp = 0.25
+    for a, b in spans:
+        up = np.clip((t - a) / ramp, 0, 1)
+        down = np.clip((b - t) / ramp, 0, 1)
+        out = np.maximum(out, 0.5 - 0.5 * np.cos(np.pi * np.minimum(up, down)))
+    return out
+
+
+def _motion_values(seed: int, *, duration_s=DURATION_S, fps=SRC_FPS, spans=GESTURES,
+                   tail_s=0.0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(round(duration_s * fps))) / fps
+    v = np.zeros((t.size, N_CHANNELS))
+    v[:, 0:3] = [1.0, 100.0, 2.0]                                # root translation constant
+    lift = _raise_profile(t, spans)
+    for joint, _, _ in JOINTS[2:10]:                             # every arm channel moves a little
+        for ch in ROT.split():
+            v[:, _col(joint, ch)] = 2 * np.sin(2 * np.pi * rng.uniform(0.3, 2) * t + rng.uniform(0, 6))
+    wiggle = 8 * np.sin(2 * np.pi * 1.5 * t + rng.uniform(0, 6))
+    v[:, _col("RightArm", "Zrotation")] = -(120 * lift + lift * wiggle)       # raise to the side
+    v[:, _col("LeftArm", "Zrotation")] = 100 * lift + lift * wiggle
+    v[:, _col("RightForeArm", "Xrotation")] = 20 * lift * np.sin(2 * np.pi * 2.0 * t)
+    v[:, _col("LeftForeArm", "Yrotation")] = 10 * np.sin(2 * np.pi * 0.7 * t)
+    v[:, _col("LeftHand", "Xrotation")] = 5 * lift
+    # RightHand.Yrotation stays exactly 0 -> dropped; RightHand.Zrotation is tiny -> dropped
+    v[:, _col("RightHand", "Yrotation")] = 0.0
+    v[:, _col("RightHand", "Zrotation")] = 1e-8
+    v[:, _col("Spine", "Xrotation")] = 3.0                       # non-arm, constant
+    # LeftHand.Zrotation oscillates around 180: the file wraps it to (-180, 180]
+    v[:, _col("LeftHand", "Zrotation")] = (175 + 12 * np.sin(2 * np.pi * 0.8 * t) + 180) % 360 - 180
+    tail = t >= duration_s - tail_s                               # wild motion at the very end
+    v[tail, 6:] += 60 * np.sin(2 * np.pi * 3 * t[tail])[:, None]
+    return v
+
+
+def _tone_bursts(spans, *, duration_s=DURATION_S, f0_hz=200.0) -> np.ndarray:
+    t = np.arange(int(round(duration_s * SR))) / SR
+    env = _raise_profile(t, spans)
+    return (0.3 * env * np.sin(2 * np.pi * f0_hz * t)).astype(np.float32)
+
+
+def _write_pair(folder, stem, *, seed=0, audio_s=DURATION_S, fps=SRC_FPS, suffix=".wav", tail_s=0.0):
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / f"{stem}.bvh").write_text(_bvh_text(_motion_values(seed, fps=fps, tail_s=tail_s), fps))
+    spans = GESTURES + ([(audio_s - tail_s, audio_s)] if tail_s else [])
+    sf.write(folder / f"{stem}{suffix}", _tone_bursts(spans, duration_s=audio_s), SR)
+    return folder / f"{stem}.bvh"
+
+
+@pytest.fixture
+def data_dir(tmp_path):
+    d = tmp_path / "data"
+    _write_pair(d, "take1")
+    return d
+
+
+def _quiet(fn, *args, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", PrepareWarning)     # a clean folder warns about nothing
+        return fn(*args, **kw)
+
+
+def test_synthetic_corpus_round_trip(data_dir, tmp_path):
+    out = tmp_path / "corpus"
+    corpus = _quiet(prepare, data_dir, out)
+    loaded = Corpus.load(out)
+    assert loaded.fps == 30.0 and loaded.label_window == 5
+    assert loaded.config == corpus.config
+    np.testing.assert_array_equal(loaded.channel_index, corpus.channel_index)
+    np.testing.assert_array_equal(loaded.mean, corpus.mean)
+    np.testing.assert_array_equal(loaded.neutral_pose, corpus.neutral_pose)
+    assert loaded.skeleton.names == [j[0] for j in JOINTS]
+    assert len(loaded.segments) == len(corpus.segments)
+    for a, b in zip(loaded.segments, corpus.segments):
+        np.testing.assert_array_equal(a.motion, b.motion)
+        np.testing.assert_array_equal(a.labels, b.labels)
+        assert (a.start_frame, a.split, a.recording) == (b.start_frame, b.split, b.recording)
+    assert loaded.recordings[0].n_frames == 360            # 12 s, 60 -> 30 fps
+
+
+def test_segments_thresholds_and_channels(data_dir):
+    corpus = _quiet(build_corpus, data_dir)
+    cfg = corpus.config
+    assert cfg["threshold_method"] == "otsu"
+    assert 95 < cfg["threshold_cm"] < 160                   # between rest (90) and raised (~165)
+    segs = corpus.train_segments()
+    # the 1-s gesture is dropped; the 3.5-s and 3-s ones are kept, roughly where they are
+    assert len(segs) == 2
+    starts = [s.start_frame / 30 for s in segs]
+    ends = [(s.start_frame + s.n_frames) / 30 for s in segs]
+    np.testing.assert_allclose(starts, [1.0, 8.0], atol=0.3)
+    np.testing.assert_allclose(ends, [4.5, 11.0], atol=0.3)
+    assert all(s.n_frames >= 60 for s in segs)
+    # arm rotation channels only; the exactly-zero and the 1e-8 channels are dropped
+    names = corpus.channel_names
+    assert len(names) == 8 * 3 - 2
+    assert all(n.split(".")[0] in {j[0] for j in JOINTS[2:10]} for n in names)
+    assert set(cfg["dropped_channels"]) == {"RightHand.Zrotation", "RightHand.Yrotation"}
+    # z-score statistics are those of the training frames
+    train = np.concatenate([s.motion for s in segs])
+    np.testing.assert_allclose(corpus.mean, train.mean(axis=0), atol=1e-12)
+    np.testing.assert_allclose(corpus.std, np.maximum(train.std(axis=0), 1e-6), atol=1e-12)
+    # the neutral pose: medians; the root translation is the constant one
+    np.testing.assert_allclose(corpus.neutral_pose[:3], [1.0, 100.0, 2.0], atol=1e-9)
+    assert corpus.neutral_pose[6 + 2] == pytest.approx(3.0)   # Spine.Xrotation
+
+
+def test_arm_channel_selection_and_unwrap():
+    from gesturegen.motion.bvh import parse_bvh
+
+    sk = parse_bvh(_bvh_text(np.zeros((2, N_CHANNELS)), 30.0)).skeleton
+    assert arm_joints(sk) == [j[0] for j in JOINTS[2:10]]
+    assert arm_joints(sk, pattern="Right.*") == [j[0] for j in JOINTS[2:6]]
+    cols = rotation_channel_index(sk, arm_joints(sk))
+    assert cols.tolist() == list(range(9, 33))
+    x = np.array([[170.0, 5.0], [179.0, 6.0], [-179.0, 7.0], [-170.0, 8.0], [175.0, 9.0]])
+    np.testing.assert_allclose(unwrap_degrees(x), [[170, 5], [179, 6], [181, 7], [190, 8], [175, 9]])
+    np.testing.assert_array_equal(unwrap_degrees(x, columns=np.array([1])), x)
+
+
+def test_corpus_channels_are_unwrapped(data_dir):
+    corpus = _quiet(build_corpus, data_dir)
+    c = corpus.channel_names.index("LeftHand.Zrotation")
+    for s in corpus.segments:
+        assert np.max(np.abs(np.diff(s.motion[:, c]))) < 20           # no 360 jumps
+        assert np.all(s.motion[:, c] > 150)                            # continuous around 180
+
+
+def test_labels_follow_the_tone_bursts(data_dir):
+    corpus = _quiet(build_corpus, data_dir)
+    for s in corpus.train_segments():
+        lab = s.labels
+        assert lab.shape == (s.n_frames, 26) and lab.dtype == np.float32
+        centre_pitch = lab[:, 5]                            # pitch' at t (window column w)
+        voiced = centre_pitch > 0
+        assert voiced.mean() > 0.8
+        np.testing.assert_allclose(centre_pitch[voiced], np.log(201) - 4, atol=0.02)
+        assert np.all(np.abs(lab[:, -4:]) <= 1.0)
+        assert np.any(lab[:, -4:] != 0)
+
+
+def test_max_wrist_acceleration_matches_forward_kinematics(data_dir):
+    corpus = _quiet(build_corpus, data_dir)
+    best = 0.0
+    for s in corpus.train_segments():
+        full = np.tile(corpus.neutral_pose, (s.n_frames, 1))  # non-arm channels are constant here
+        full[:, corpus.channel_index] = s.motion
+        pos = forward_kinematics(corpus.skeleton, full)[1]
+        wr = pos[:, [corpus.skeleton.index(w) for w in corpus.wrist_joints]]
+        acc = np.linalg.norm(np.diff(wr, 2, axis=0), axis=-1) * corpus.fps ** 2
+        best = max(best, acc.max())
+    assert corpus.max_wrist_accel == pytest.approx(best, rel=1e-9)
+
+
+def test_holdout_stays_out_of_statistics(tmp_path):
+    calm, wild = tmp_path / "calm", tmp_path / "wild"
+    _write_pair(calm, "take1")
+    _write_pair(wild, "take1", tail_s=1.5)       # differs only inside the held-out last 2 s
+    corpus = _quiet(build_corpus, calm, holdout_s=2.0)
+    other = _quiet(build_corpus, wild, holdout_s=2.0)
+    hold = corpus.holdout_segments()
+    assert len(hold) == 1 and hold[0].start_frame == 300 and hold[0].n_frames == 60
+    assert hold[0].full_motion.shape == (60, N_CHANNELS)
+    assert hold[0].labels.shape == (60, 26)
+    assert corpus.recordings[0].seconds_holdout == pytest.approx(2.0)
+    train = corpus.train_segments()
+    assert all(s.start_frame + s.n_frames <= 300 for s in train)
+    np.testing.assert_allclose(corpus.mean, np.concatenate([s.motion for s in train]).mean(axis=0),
+                               atol=1e-12)
+    # nothing fitted on training frames sees the held-out stretch
+    assert np.abs(other.holdout_segments()[0].motion - hold[0].motion).max() > 30
+    assert other.config["threshold_cm"] == corpus.config["threshold_cm"]
+    assert other.max_wrist_accel == corpus.max_wrist_accel
+    for name in ("mean", "std", "neutral_pose", "channel_index"):
+        np.testing.assert_array_equal(getattr(other, name), getattr(corpus, name))
+    for a, b in zip(other.train_segments(), train, strict=True):
+        np.testing.assert_array_equal(a.labels, b.labels)      # windows stop at the split
+        np.testing.assert_array_equal(a.motion, b.motion)
+
+
+def test_holdout_files_hold_out_whole_recordings(tmp_path):
+    d = tmp_path / "data"
+    _write_pair(d / "a", "take1", seed=1)
+    _write_pair(d / "b", "take2", seed=2)
+    corpus = _quiet(build_corpus, d, holdout_files=("take2.bvh",), progress=False)
+    assert {s.recording for s in corpus.train_segments()} == {"take1"}
+    hold = corpus.holdout_segments()
+    assert [(s.recording, s.start_frame, s.n_frames) for s in hold] == [("take2", 0, 360)]
+    assert [r.stem for r in corpus.recordings] == ["take1", "take2"]
+    with pytest.raises(CorpusError, match="names no recording"):
+        build_corpus(d, holdout_files=("nope",), progress=False)
+
+
+def test_labelled_intervals_and_exclusion(data_dir, tmp_path):
+    labels = tmp_path / "labels.csv"
+    labels.write_text("start_s,end_s,label\n0,0.7,non-gesture\n1.5,4,gesture\n5,5.8,non-gesture\n8.5,10.5,gesture\n")
+    corpus = _quiet(build_corpus, data_dir, labels_path=labels)
+    assert corpus.config["threshold_method"] == "labels"
+    assert 90 < corpus.config["threshold_cm"] < 165
+    assert len(corpus.train_segments()) == 2
+    exclude = tmp_path / "exclude.csv"
+    exclude.write_text("start_s,end_s\n9.0,10.0\n")
+    corpus = _quiet(build_corpus, data_dir, threshold_cm=120.0, exclude_path=exclude)
+    segs = corpus.train_segments()
+    assert len(segs) == 1 and segs[0].start_frame / 30 == pytest.approx(1.0, abs=0.3)
+    assert corpus.config["threshold_method"] == "given" and corpus.config["threshold_cm"] == 120.0
+
+
+def test_interpolated_rate_and_length_mismatch_warn(tmp_path):
+    d = tmp_path / "data"
+    _write_pair(d, "take1", fps=50.0, audio_s=13.0)
+    with pytest.warns(PrepareWarning, match="trimmed to 12.00 s"):
+        corpus = build_corpus(d)
+    assert corpus.recordings[0].n_frames == 360
+    assert corpus.config["source_fps"]["take1"] == pytest.approx(50.0, rel=1e-5)
+
+
+def test_pairing_reports_unpaired_files(tmp_path):
+    d = tmp_path / "data"
+    _write_pair(d / "x", "take1", suffix=".flac")
+    (d / "y").mkdir()
+    sf.write(d / "y" / "lonely.wav", np.zeros(1600, np.float32), SR)
+    (d / "pose.bvh").write_text((d / "x" / "take1.bvh").read_text())
+    with pytest.warns(PrepareWarning) as record:
+        pairs = find_pairs(d)
+    assert [(p.name, p.audio.suffix) for p in pairs] == [("take1", ".flac")]
+    text = " ".join(str(w.message) for w in record)
+    assert "lonely.wav" in text and "pose.bvh" in text
+
+
+@pytest.fixture(scope="module")
+def bad_dirs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("bad")
+    _write_pair(root / "good", "take1")
+    _write_pair(root / "short", "take1", audio_s=0.03)
+    (root / "empty").mkdir()
+    (root / "empty" / "notes.txt").write_text("no recordings here")
+    return root
+
+
+@pytest.mark.parametrize("case, kwargs, error, match", [
+    ("missing", {}, CorpusError, "does not exist"),
+    ("good/take1.bvh", {}, CorpusError, "not a folder"),
+    ("empty", {}, CorpusError, "no pair"),
+    ("short", {}, AudioError, "shorter than one frame|Praat needs"),
+    ("good", {"arm_pattern": "Tail.*"}, BVHError, "no joint matches the arm pattern"),
+    ("good", {"wrist_joints": ("RightWrist", "LeftHand")}, BVHError, "no wrist joint RightWrist"),
+    ("good", {"holdout_s": 12.0}, CorpusError, "leaves nothing to train"),
+    ("good", {"threshold_cm": 500.0}, CorpusError, "no gesture segment"),
+    ("good", {"threshold_cm": 120.0, "labels_path": "x.csv"}, ConfigError, "not both"),
+    ("good", {"fps": 0}, ConfigError, "positive"),
+    ("good", {"arm_pattern": "("}, ConfigError, "regular expression"),
+    ("good", {"labels_path": "missing.csv"}, CorpusError, "cannot read"),
+])
+def test_bad_inputs_name_the_file(bad_dirs, case, kwargs, error, match):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PrepareWarning)
+        with pytest.raises(error, match=match) as info:
+            build_corpus(bad_dirs / case, **kwargs)
+    if case == "short":
+        assert info.value.path.endswith("take1.wav")
+    if "arm_pattern" in kwargs and error is BVHError:
+        assert info.value.path.endswith("take1.bvh")
+
+
+def test_cli_prepare_prints_the_summary(data_dir, tmp_path, capsys):
+    out = tmp_path / "corpus"
+    assert main(["prepare", str(data_dir), "-o", str(out), "--holdout-s", "2"]) == 0
+    text = capsys.readouterr().out
+    assert "take1" in text and "threshold" in text and "arm channels: 22 kept" in text
+    assert Corpus.load(out).holdout_segments()[0].n_frames == 60
+    assert main(["prepare", str(tmp_path / "nope"), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "does not exist" in err and "Traceback" not in err
+    Corpus.load(out)                                        # the failed run left it untouched
+
+
+# ---------------------------------------------------------------------- the real ZEGGS pair
+def test_zeggs_corpus(zeggs_bvh, zeggs_wav, tmp_path):
+    out = tmp_path / "zeggs_corpus"
+    with pytest.warns(PrepareWarning, match="zeggs_skeleton_pose.bvh"):   # the pose file is unpaired
+        prepare(zeggs_bvh.parent, out, holdout_s=20.0)
+    corpus = Corpus.load(out)
+    assert corpus.skeleton.n_joints == 75 and corpus.skeleton.n_channels == 228
+    assert len(corpus.channel_index) == 24                  # 8 arm joints x 3 rotations, none all-zero
+    assert corpus.neutral_pose.shape == (228,)
+    hold = corpus.holdout_segments()
+    assert len(hold) == 1 and hold[0].start_frame == 1465 and hold[0].n_frames == 600
+    assert hold[0].full_motion.shape == (600, 228)
+    train = corpus.train_segments()
+    assert train and all(s.n_frames >= 60 for s in train)
+    assert all(s.start_frame + s.n_frames <= 1465 for s in train)
+    for s in corpus.segments:
+        lab = s.labels
+        assert lab.shape == (s.n_frames, 26)
+        assert np.all((lab[:, :11] >= 0) & (lab[:, :11] <= 2.6))
+        assert np.all((lab[:, 11:22] >= 0) & (lab[:, 11:22] <= 1.6))
+        assert np.all((lab[:, -4:] >= -1) & (lab[:, -4:] <= 1))
+    kept = corpus.recordings[0].seconds_kept
+    assert 5.0 < kept < 48.9
+    assert corpus.config["threshold_method"] == "otsu"
+    assert 85 < corpus.config["threshold_cm"] < 176        # inside the wrist-height range
+    assert corpus.max_wrist_accel > 0
