@@ -50,6 +50,11 @@ _FRAME_TIME_RE = re.compile(r"frame\s+time\s*:\s*(\S*)\s*$", re.IGNORECASE)
 _SHOW_CHARS = 60  # how much of an offending line an error message quotes
 
 
+def _is_count(token: str) -> bool:
+    """A whole number written with ASCII digits (``str.isdigit`` also accepts e.g. '²')."""
+    return token.isascii() and token.isdigit()
+
+
 def _show(text: str) -> str:
     text = text.strip()
     return repr(text if len(text) <= _SHOW_CHARS else text[:_SHOW_CHARS] + "...")
@@ -96,7 +101,7 @@ class _Reader:
 
     def expect_channels(self) -> tuple[str, ...]:
         lineno, tokens, raw = self.next("'CHANNELS n name...'")
-        if tokens[0].upper() != "CHANNELS" or len(tokens) < 2 or not tokens[1].isdigit():
+        if tokens[0].upper() != "CHANNELS" or len(tokens) < 2 or not _is_count(tokens[1]):
             raise self.error(lineno, f"expected 'CHANNELS n name...', got {_show(raw)}")
         n = int(tokens[1])
         if len(tokens) != 2 + n:
@@ -182,7 +187,7 @@ def _parse_motion_header(reader: _Reader) -> tuple[int, float, int]:
         raise reader.error(lineno, f"expected 'MOTION' after the hierarchy, got {_show(raw)}")
     lineno, tokens, raw = reader.next("'Frames: N'")
     match = _FRAMES_RE.match(raw.strip())
-    if match is None or not match.group(1).isdigit():
+    if match is None or not _is_count(match.group(1)):
         raise reader.error(lineno, f"expected 'Frames: N' (a whole number), got {_show(raw)}")
     n_frames, frames_line = int(match.group(1)), lineno
     lineno, tokens, raw = reader.next("'Frame Time: seconds'")
