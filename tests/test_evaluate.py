@@ -211,22 +211,43 @@ def test_cli_parse_clip_s():
         parse_clip_s("abc")
 
 
-def test_default_model_end_to_end(tmp_path, zeggs_bvh):
-    """With the shipped model and the real ZEGGS data (skips until both exist)."""
-    models = pytest.importorskip("gesturegen.models")
-    if not hasattr(models, "default_model_path") or not hasattr(models, "GestureModel"):
-        pytest.skip("no default model yet")
-    prepare = pytest.importorskip("gesturegen.data.prepare")
-    if not hasattr(prepare, "prepare"):
-        pytest.skip("corpus preparation not available yet")
-    from pathlib import Path
+def _generation_available():
+    generation = pytest.importorskip("gesturegen.generation")
+    if not hasattr(generation, "generate"):
+        pytest.skip("gesturegen.generation.generate has not landed yet")
 
-    path = Path(models.default_model_path())
-    if not path.exists():
-        pytest.skip(f"default model not built: {path}")
-    corpus = prepare.prepare(zeggs_bvh.parent, tmp_path / "corpus")
-    model = models.GestureModel.load(path)
-    res = evaluate(corpus, model, n_clips=6, seed=0, out_dir=tmp_path / "report", n_boot=200, progress=False)
+
+def test_tiny_trained_model_end_to_end(synthetic, tmp_path):
+    """A real (tiny, briefly trained) GestureModel through evaluate (skips until generation lands)."""
+    _generation_available()
+    from gesturegen.models import CRBMConfig, FCRBMConfig, TrainConfig, train
+
+    cfg = TrainConfig(crbm=CRBMConfig(n_hidden=16, order=2, epochs=3, batch_size=50),
+                      fcrbm=FCRBMConfig(n_hidden=16, order=2, factors=8, features=4, epochs=3, batch_size=50))
+    model = train(synthetic["corpus"], cfg, seed=0, progress=False)
+    res = evaluate(synthetic["corpus"], model, n_clips=4, clip_s=(2, 3), seed=0, gibbs_steps=2, n_boot=50,
+                   out_dir=tmp_path / "report", progress=False)
+    assert "generated" in res["conditions"]
+    gen = res["whole"][0]["conditions"]["generated"]
+    assert np.isfinite(gen["speed_std_cm_s"]) and np.isfinite(gen["hellinger_speed"])
+    assert "generated_vs_mismatched" in res["tests"] and "generated_vs_original" in res["tests"]
+
+
+def test_default_model_end_to_end(tmp_path, zeggs_bvh):
+    """The shipped model on the real ZEGGS hold-out (skips until model and generation exist)."""
+    _generation_available()
+    from gesturegen.data.prepare import prepare
+    from gesturegen.errors import ModelError
+    from gesturegen.models import GestureModel
+
+    try:
+        from gesturegen.defaults import default_model_path
+        path = default_model_path()
+    except (ImportError, ModelError) as exc:
+        pytest.skip(f"no default model: {exc}")
+    corpus = prepare(zeggs_bvh.parent, tmp_path / "corpus", holdout_s=20.0, progress=False)
+    res = evaluate(corpus, GestureModel.load(path), n_clips=6, seed=0, out_dir=tmp_path / "report",
+                   n_boot=200, progress=False)
     assert "generated" in res["conditions"]
     assert np.isfinite(res["whole"][0]["conditions"]["generated"]["sync_r"])
 

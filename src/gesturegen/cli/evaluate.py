@@ -24,17 +24,14 @@ def parse_clip_s(text: str) -> tuple[float, float]:
     return vals[0], vals[1]
 
 
-def default_model():
-    """The shipped default model's path (``gesturegen.models.default_model_path``)."""
+def default_model() -> Path:
+    """The shipped default model's folder (``gesturegen.defaults.default_model_path``)."""
     try:
-        from ..models import default_model_path
+        from ..defaults import default_model_path
     except ImportError:
         raise ModelError(None, "no default model is shipped with this installation; "
                                "pass --model MODEL (a folder written by `gesturegen train`)") from None
-    path = Path(default_model_path())
-    if not path.exists():
-        raise ModelError(path, "the default model is missing; pass --model MODEL")
-    return path
+    return Path(default_model_path())      # raises ModelError when the package lacks it
 
 
 def register(sub) -> None:
@@ -70,9 +67,11 @@ def run(args: argparse.Namespace) -> int:
     if not args.baselines_only:
         from ..models import GestureModel
 
-        model = GestureModel.load(args.model if args.model is not None else default_model())
+        model_path = Path(args.model) if args.model is not None else default_model()
+        model = GestureModel.load(model_path)
     result = evaluate(corpus, model, n_clips=args.clips, clip_s=clip_s, seed=args.seed,
-                      out_dir=args.output, gibbs_steps=args.gibbs_steps)
+                      out_dir=args.output, gibbs_steps=args.gibbs_steps,
+                      model_label=None if model is None else str(model_path))
     sys.stdout.write(format_table(result))
     sys.stderr.write(f"wrote {args.output}/report.md, report.json and plots\n")
     return 0

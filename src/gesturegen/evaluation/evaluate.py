@@ -216,7 +216,7 @@ def _draw_clips(stretches: list[dict], *, n_clips: int, clip_s: tuple[float, flo
 
 def evaluate(corpus, model=None, *, n_clips: int = N_CLIPS, clip_s: tuple[float, float] = CLIP_S,
              seed: int = 0, out_dir=None, gibbs_steps: int = 30, n_boot: int = S.N_BOOT,
-             progress: bool = True) -> dict:
+             progress: bool = True, model_label: str | None = None) -> dict:
     """Evaluate a model (or only the baselines, with ``model=None``) on the held-out speech.
 
     Parameters
@@ -239,6 +239,10 @@ def evaluate(corpus, model=None, *, n_clips: int = N_CLIPS, clip_s: tuple[float,
         Passed to ``model.generate``.
     n_boot : int
         Bootstrap resamples of the per-clip intervals.
+    progress : bool
+        A tqdm bar over clips (stderr) and a line before generating.
+    model_label : str, optional
+        How the report names the model (e.g. its folder); default the model's class name.
 
     Returns
     -------
@@ -316,7 +320,7 @@ def evaluate(corpus, model=None, *, n_clips: int = N_CLIPS, clip_s: tuple[float,
                    "prosody_peak_prominence_db": M.PROSODY_PEAK_PROMINENCE_DB,
                    "kinetic_window_s": M.KINETIC_WINDOW_S, "kinetic_hop_s": M.KINETIC_HOP_S,
                    "speed_bin_edges_cm_s": speed_edges.tolist(), "accel_bin_edges_cm_s2": accel_edges.tolist(),
-                   "model": None if model is None else str(getattr(model, "path", type(model).__name__))},
+                   "model": None if model is None else (model_label or type(model).__name__)},
         "conditions": conds,
         "clips": [dict(c, recording=stretches[c["segment"]]["recording"],
                        start_s=(stretches[c["segment"]]["start_frame"] + c["start_frame"]) / fps) for c in clips],
