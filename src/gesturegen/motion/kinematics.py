@@ -40,7 +40,7 @@ def _as_values(skeleton: Skeleton, values: np.ndarray) -> np.ndarray:
 def _local_rotation(values: np.ndarray, columns: list[int], axes: str) -> np.ndarray:
     """(F, 3, 3) product of single-axis rotations in the listed order."""
     n_frames = values.shape[0]
-    if len(axes) == 3:
+    if len(axes) == 3 and len(set(axes)) == 3:
         return euler_to_matrix(values[:, columns], axes)
     rot = np.broadcast_to(np.eye(3), (n_frames, 3, 3)).copy()
     for col, axis in zip(columns, axes):
@@ -87,7 +87,7 @@ def _local_joint_major(skeleton: Skeleton, v: np.ndarray) -> tuple[np.ndarray, n
                 rot_axes += _ROTATION_AXIS[name]
             else:
                 lpos[j, :, _POSITION_AXIS[name]] = v[:, start + k]
-        if len(rot_axes) == 3:
+        if len(rot_axes) == 3 and len(set(rot_axes)) == 3:
             joints, cols = groups.setdefault(rot_axes, ([], []))
             joints.append(j)
             cols.append(rot_cols)
