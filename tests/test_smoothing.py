@@ -169,17 +169,34 @@ def tiny_skeleton() -> Skeleton:
     return Skeleton(names, parents, offsets, channels)
 
 
-def test_wrist_position_fn_matches_full_forward_kinematics(rng):
+def _columns(sk: Skeleton, joints, keep=slice(None)) -> np.ndarray:
+    return np.concatenate([np.arange(sk.channel_offsets[sk.index(j)],
+                                     sk.channel_offsets[sk.index(j) + 1])[keep] for j in joints])
+
+
+@pytest.mark.parametrize("arm_joints, keep, position_channels", [
+    (("RightArm", "RightHand", "LeftArm", "LeftHand"), slice(None), False),
+    (("RightArm", "LeftArm"), slice(None), False),       # wrists move only through parents
+    (("RightArm", "RightHand", "LeftArm"), slice(0, 2), False),   # dropped channels
+    (("Spine", "RightArm", "LeftArm", "LeftHand"), slice(None), False),
+    (("RightArm", "RightHand", "LeftArm", "LeftHand"), slice(None), True),   # general path
+])
+def test_wrist_position_fn_matches_full_forward_kinematics(rng, arm_joints, keep, position_channels):
     sk = tiny_skeleton()
+    if position_channels:
+        chans = list(sk.channels)
+        chans[sk.index("RightArm")] = ("Xposition",) + chans[sk.index("RightArm")]
+        sk = Skeleton(sk.names, sk.parents, sk.offsets, chans)
     values = rng.normal(0, 30, size=(12, sk.n_channels))
-    arm = np.concatenate([np.arange(s, s + 3) for s in sk.channel_offsets[[2, 3, 4, 5]]])
+    arm = _columns(sk, arm_joints, keep)
     neutral = values[0].copy()
     fn = wrist_position_fn(sk, arm, neutral, ("RightHand", "LeftHand"))
     full = np.repeat(neutral[None], 12, axis=0)
     full[:, arm] = values[:, arm]
-    expect = forward_kinematics(sk, full)[1][:, [3, 5]]
+    expect = forward_kinematics(sk, full)[1][:, [sk.index("RightHand"), sk.index("LeftHand")]]
     np.testing.assert_allclose(fn(values[:, arm]), expect, atol=1e-9)
     np.testing.assert_allclose(fn(values[4, arm]), expect[4], atol=1e-9)   # single frame
+    assert fn(values[4, arm]).shape == (2, 3)
 
 
 def test_wrist_position_fn_bad_arguments():
@@ -205,6 +222,10 @@ def test_smoothing_real_zeggs_arms_with_injected_spike(zeggs_bvh):
     neutral = np.median(values, axis=0)
     fn = wrist_position_fn(sk, arm, neutral, ("RightHand", "LeftHand"))
     x = values[:, arm]
+    full = np.repeat(neutral[None], len(x), axis=0)
+    full[:, arm] = x
+    expect = forward_kinematics(sk, full)[1][:, [sk.index("RightHand"), sk.index("LeftHand")]]
+    np.testing.assert_allclose(fn(x), expect, atol=1e-8)
     threshold = wrist_acceleration(fn(x), fps=motion.fps).max()
     spiky = x.copy()
     spiky[50, arm_joints.index("RightForeArm") * 3] += 25.0

@@ -101,7 +101,7 @@ def wrist_position_fn(skeleton: Skeleton, channel_index: Sequence[int] | np.ndar
         the root to the wrists are evaluated
         (:func:`gesturegen.motion.kinematics.joint_positions`).
     """
-    from ..motion.kinematics import joint_positions
+    from ..motion.kinematics import ancestors, forward_kinematics, joint_positions
 
     cols = np.asarray(channel_index, dtype=np.int64).ravel()
     neutral = np.asarray(neutral_pose, dtype=np.float64).ravel()
@@ -115,7 +115,11 @@ def wrist_position_fn(skeleton: Skeleton, channel_index: Sequence[int] | np.ndar
     except KeyError as exc:
         raise ConfigError("wrist_joints", str(exc.args[0])) from None
 
-    def positions(x: np.ndarray) -> np.ndarray:
+    chain = _ArmChain.build(skeleton, cols, neutral, wrists, ancestors, forward_kinematics)
+    if chain is not None:
+        return chain
+
+    def positions(x: np.ndarray) -> np.ndarray:   # general case: position channels on the arm
         x = np.asarray(x, dtype=np.float64)
         single = x.ndim == 1
         x2 = x.reshape(-1, cols.size)
@@ -125,6 +129,77 @@ def wrist_position_fn(skeleton: Skeleton, channel_index: Sequence[int] | np.ndar
         return p[0] if single else p
 
     return positions
+
+
+class _ArmChain:
+    """Forward kinematics of the wrist chains, specialised to a fixed body.
+
+    Only the joints whose world transform can change (those with an arm channel, and their
+    descendants on the way to the wrists) are evaluated per call; the rest of the chain
+    (root, spine) is at the neutral pose, so its world transforms are computed once. Local
+    rotations of all moving joints come from one ``euler_to_matrix`` call per Euler order.
+    Same conventions as :mod:`gesturegen.motion.kinematics` (the tests compare the two).
+    """
+
+    def __init__(self, **fields):
+        self.__dict__.update(fields)
+
+    @classmethod
+    def build(cls, skeleton, cols, neutral, wrists, ancestors, forward_kinematics):
+        parents = np.asarray(skeleton.parents, dtype=int)
+        starts = skeleton.channel_offsets
+        arm_cols = set(int(c) for c in cols)
+        chain = ancestors(skeleton, wrists)
+        moving: list[int] = []
+        for j in chain:                                  # parents come before children
+            own = any(c in arm_cols for c in range(starts[j], starts[j + 1]))
+            if own or parents[j] in moving:
+                moving.append(j)
+        orders, rot_cols = [], []
+        for j in moving:
+            chans = skeleton.channels[j]
+            if len(chans) != 3 or not all(c.endswith("rotation") for c in chans) \
+                    or len({c[0] for c in chans}) != 3:
+                return None                              # position channels: general path
+            orders.append("".join(c[0] for c in chans))
+            rot_cols.extend(range(starts[j], starts[j] + 3))
+        grot0, gpos0 = forward_kinematics(skeleton, neutral[None, :])
+        rot_cols = np.asarray(rot_cols, dtype=np.int64)
+        col_of = {int(c): k for k, c in enumerate(rot_cols)}
+        src = np.array([i for i, c in enumerate(cols) if int(c) in col_of], dtype=np.int64)
+        dst = np.array([col_of[int(cols[i])] for i in src], dtype=np.int64)
+        slot = {j: m for m, j in enumerate(moving)}
+        return cls(
+            n_cols=cols.size, base=neutral[rot_cols], src=src, dst=dst, n_moving=len(moving),
+            groups=[(o, np.array([m for m, om in enumerate(orders) if om == o]))
+                    for o in sorted(set(orders))],
+            steps=[(slot[j], slot.get(int(parents[j]), -1), grot0[0, parents[j]],
+                    gpos0[0, parents[j]], np.asarray(skeleton.offsets[j], float)) for j in moving],
+            wrist_rows=[("moving", slot[w]) if w in slot else ("fixed", gpos0[0, w]) for w in wrists],
+        )
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        from ..motion.rotations import euler_to_matrix
+
+        x = np.asarray(x, dtype=np.float64)
+        single = x.ndim == 1
+        x2 = x.reshape(-1, self.n_cols)
+        n = x2.shape[0]
+        vals = np.repeat(self.base[None, :], n, axis=0)          # (n, 3 * n_moving)
+        vals[:, self.dst] = x2[:, self.src]
+        euler = vals.reshape(n, self.n_moving, 3)
+        lrot = np.empty((n, self.n_moving, 3, 3))
+        for order, rows in self.groups:
+            lrot[:, rows] = euler_to_matrix(euler[:, rows], order)
+        grot = [None] * self.n_moving
+        gpos = [None] * self.n_moving
+        for m, pm, prot0, ppos0, offset in self.steps:
+            prot, ppos = (prot0, ppos0) if pm < 0 else (grot[pm], gpos[pm])
+            gpos[m] = ppos + prot @ offset                      # (n, 3) or (3,)
+            grot[m] = prot @ lrot[:, m]                         # (n, 3, 3)
+        out = np.stack([np.broadcast_to(gpos[v] if kind == "moving" else v, (n, 3))
+                        for kind, v in self.wrist_rows], axis=1)  # (n, n_wrists, 3)
+        return out[0] if single else out
 
 
 def _check(x: np.ndarray, fps: float, threshold: float) -> np.ndarray:
