@@ -88,7 +88,11 @@ def _title_strip(titles: list[str], *, panel_size: tuple[int, int]) -> np.ndarra
                  fontsize=14, color=np.array(FIGURE_RGB) / 255)
     canvas.draw()
     rgba = np.asarray(canvas.buffer_rgba())
-    return rgba[:TITLE_PX, : w * len(titles), :3].copy()
+    strip = np.empty((TITLE_PX, w * len(titles), 3), dtype=np.uint8)
+    strip[:] = BACKGROUND_RGB
+    rows, cols = min(TITLE_PX, rgba.shape[0]), min(strip.shape[1], rgba.shape[1])
+    strip[:rows, :cols] = rgba[:rows, :cols, :3]      # Agg may round the canvas size
+    return strip
 
 
 def render_frames(positions: list[np.ndarray], names: list[list[str]], parents: list[np.ndarray],
