@@ -313,7 +313,8 @@ def _figure(r: dict, path: Path) -> None:
         for level, t in enumerate(r["paper"][key]["t_tests"]):
             i, j = CONDITIONS.index(t["a"]), CONDITIONS.index(t["b"])
             y = top + step * (level + 1)
-            ax.plot([i, j], [y, y], color="black", lw=1.2, linestyle="-" if t["significant"] else "--")
+            ax.plot([i, i, j, j], [y - step / 3, y, y, y - step / 3], color="black", lw=1.2,
+                    linestyle="-" if t["significant"] else "--")
         ax.set_ylim(0, top + step * 4.5)
         ax.spines[["top", "right"]].set_visible(False)
     fig.suptitle(f"Average rating ({r['n_participants']} participants, {r['n_clips']} clips); "

@@ -7,8 +7,11 @@ with the speech as the audio track:
 * **generated** — the model's motion for that speech (``GestureModel.generate`` on the whole
   held-out segment's audio, then cut to the clip, so generation has its usual run-in);
 * **mismatched** — real motion of the same recording (the corpus's stand-in for "the same
-  speaker") from a part that does not overlap the clip, cut to the same length: the paper's
-  "motion capture data of the test case actor with respect to other utterance".
+  speaker") from a part that overlaps no clip of the study (so no motion is shown twice;
+  if the recording has no such part, one that overlaps at least not this clip), cut to the
+  same length: the paper's "motion capture data of the test case actor with respect to
+  other utterance". Only a recording with no part at all outside the clip borrows from
+  another recording (``same_recording: false`` in the manifest).
 
 Same-looking figures: the paper removed leg, spine and head movement and showed a simple
 skeleton (section 4, Fig. 5). Here all three conditions show the corpus's arm channels
@@ -26,6 +29,7 @@ from __future__ import annotations
 
 import itertools
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -88,27 +92,32 @@ def select_clips(corpus, *, n_clips: int, clip_s: tuple[float, float],
     return [pieces[j] for j in chosen]
 
 
-def mismatched_window(corpus, seg_index: int, start: int, n_frames: int, *,
-                      rng: np.random.Generator) -> tuple[int, int, bool]:
+def mismatched_window(corpus, seg_index: int, start: int, n_frames: int, *, rng: np.random.Generator,
+                      avoid: tuple[tuple[str, int, int], ...] = ()) -> tuple[int, int, bool]:
     """Real motion for the mismatched condition: (segment index, first frame in it, same recording?).
 
-    A window of ``n_frames`` from any segment of the same recording that does not overlap
-    frames ``start .. start + n_frames`` of segment ``seg_index``; from another recording
-    only when the same one has no such window.
+    A window of ``n_frames`` from a segment of the same recording that overlaps neither the
+    clip (frames ``start .. start + n_frames`` of segment ``seg_index``) nor, where
+    possible, any span in ``avoid`` ((recording, first, end) in recording frames: the other
+    clips, so that no motion is shown twice in a study). Only when the recording has no such
+    window at all, one from another recording.
     """
     seg = corpus.segments[seg_index]
-    a, b = seg.start_frame + start, seg.start_frame + start + n_frames      # recording frames
-    for same in (True, False):
+    own = (seg.recording, seg.start_frame + start, seg.start_frame + start + n_frames)
+    tiers = [(True, (own, *avoid)), (True, (own,)), (False, ())]
+    for same, spans in tiers:
         cand_seg, cand_off = [], []
         for i, s in enumerate(corpus.segments):
             if (s.recording == seg.recording) != same or s.n_frames < n_frames:
                 continue
             offs = np.arange(s.n_frames - n_frames + 1)
-            if same:
-                first = s.start_frame + offs
-                offs = offs[(first + n_frames <= a) | (first >= b)]
-            cand_seg.append(np.full(offs.shape, i))
-            cand_off.append(offs)
+            first = s.start_frame + offs                               # recording frames
+            keep = np.ones(offs.shape, dtype=bool)
+            for rec, a, b in spans:
+                if rec == s.recording:
+                    keep &= (first + n_frames <= a) | (first >= b)
+            cand_seg.append(np.full(int(keep.sum()), i))
+            cand_off.append(offs[keep])
         if cand_seg and sum(len(c) for c in cand_seg):
             segs, offs = np.concatenate(cand_seg), np.concatenate(cand_off)
             j = int(rng.integers(len(segs)))
@@ -143,8 +152,75 @@ def _generated_arms(corpus, model, audio: np.ndarray, sr: int, seg, *, seed: int
     return arms[:seg.n_frames]
 
 
+@dataclass(frozen=True)
+class ClipPlan:
+    """One clip before rendering: the three motions, where they sit, the speech."""
+
+    id: str
+    motions: dict              # condition -> Motion (full skeleton, corpus fps, equal lengths)
+    positions: dict            # "A"/"B"/"C" -> condition
+    audio: np.ndarray          # (n_samples,) float32, the clip's speech
+    sr: int
+    source: dict
+
+
+def plan_clips(corpus, model, *, n_clips: int = 14, clip_s: tuple[float, float] = (2.0, 7.0),
+               seed: int = 0, progress: bool = False) -> list[ClipPlan]:
+    """Choose the clips and make their three motions (see the module docstring).
+
+    Parameters are those of :func:`build` (``corpus`` and ``model`` loaded objects).
+    """
+    from tqdm import tqdm
+
+    from ..audio.load import load_audio
+
+    rng = np.random.default_rng(seed)
+    pieces = select_clips(corpus, n_clips=n_clips, clip_s=clip_s, rng=rng)
+    layouts = balanced_positions(n_clips, rng=rng)
+    recordings = {r.stem: r for r in corpus.recordings}
+    gen_seeds = {i: int(rng.integers(2**31)) for i in sorted({p[0] for p in pieces})}
+    audio_cache: dict[str, tuple[np.ndarray, int]] = {}
+    generated: dict[int, np.ndarray] = {}
+    ci = np.asarray(corpus.channel_index)
+    fps = corpus.fps
+    spans = tuple((corpus.segments[si].recording, corpus.segments[si].start_frame + off,
+                   corpus.segments[si].start_frame + off + n) for si, off, n in pieces)
+    plans = []
+    for k, ((si, off, n), layout) in enumerate(tqdm(list(zip(pieces, layouts)), desc="study clips",
+                                                    unit="clip", disable=not progress)):
+        seg = corpus.segments[si]
+        if seg.recording not in recordings:
+            raise StudyError("corpus", f"a segment names recording {seg.recording!r}, which the corpus "
+                                       "does not list; prepare the corpus again")
+        if seg.recording not in audio_cache:
+            audio_cache[seg.recording] = load_audio(recordings[seg.recording].audio_path)
+        audio, sr = audio_cache[seg.recording]
+        if si not in generated:
+            generated[si] = _generated_arms(corpus, model, audio, sr, seg, seed=gen_seeds[si])
+        mi, moff, same = mismatched_window(corpus, si, off, n, rng=rng, avoid=spans)
+        mseg = corpus.segments[mi]
+        arms = {"original": np.asarray(seg.full_motion)[off:off + n][:, ci],
+                "generated": generated[si][off:off + n],
+                "mismatched": np.asarray(mseg.motion)[moff:moff + n]}
+        t0, t1 = (seg.start_frame + off) / fps, (seg.start_frame + off + n) / fps
+        plans.append(ClipPlan(
+            id=f"clip{k + 1:02d}",
+            motions={c: _on_neutral_body(corpus, arms[c]) for c in CONDITIONS},
+            positions=layout,
+            audio=np.asarray(audio[int(round(t0 * sr)):int(round(t1 * sr))], dtype=np.float32),
+            sr=int(sr),
+            source={"recording": seg.recording, "start_s": t0, "end_s": t1, "n_frames": n,
+                    "generated": {"seed": gen_seeds[si], "from_s": seg.start_frame / fps,
+                                  "to_s": (seg.start_frame + seg.n_frames) / fps},
+                    "mismatched": {"recording": mseg.recording, "same_recording": same,
+                                   "start_s": (mseg.start_frame + moff) / fps,
+                                   "end_s": (mseg.start_frame + moff + n) / fps}}))
+    return plans
+
+
 def build(corpus, model, out_dir: str | os.PathLike, *, n_clips: int = 14,
-          clip_s: tuple[float, float] = (2.0, 7.0), seed: int = 0, progress: bool = False) -> Path:
+          clip_s: tuple[float, float] = (2.0, 7.0), seed: int = 0,
+          panel_size: tuple[int, int] = (360, 480), progress: bool = False) -> Path:
     """Make a study folder: one side-by-side video per clip and the manifest.
 
     Parameters
@@ -152,7 +228,8 @@ def build(corpus, model, out_dir: str | os.PathLike, *, n_clips: int = 14,
     corpus : Corpus or path
         A prepared corpus with held-out segments (``gesturegen prepare``).
     model : GestureModel or path
-        A trained model for that corpus (``gesturegen train``).
+        A trained model for that corpus (``gesturegen train``); anything with
+        ``generate(audio, *, sr, seed) -> Motion`` works.
     out_dir : path
         The study folder to create; it must not exist (its answers would be lost).
     n_clips : int
@@ -162,8 +239,10 @@ def build(corpus, model, out_dir: str | os.PathLike, *, n_clips: int = 14,
     seed : int
         Fixes clip choice, mismatched parts, generation, positions and, with each
         participant's id, the order in which that participant sees the clips.
+    panel_size : (int, int)
+        Width and height in pixels of one figure's panel; the video is three panels wide.
     progress : bool
-        Show a progress bar on stderr.
+        Show progress bars on stderr.
 
     Returns
     -------
@@ -174,14 +253,12 @@ def build(corpus, model, out_dir: str | os.PathLike, *, n_clips: int = 14,
     import soundfile as sf
     from tqdm import tqdm
 
-    from ..audio.load import load_audio
     from ..data.corpus import Corpus
     from ..render.video import render_video
 
-    corpus_path = None
+    corpus_path = model_path = None
     if isinstance(corpus, (str, os.PathLike)):
         corpus_path, corpus = os.fspath(corpus), Corpus.load(corpus)
-    model_path = None
     if isinstance(model, (str, os.PathLike)):
         from ..models import GestureModel
 
@@ -189,53 +266,24 @@ def build(corpus, model, out_dir: str | os.PathLike, *, n_clips: int = 14,
     out_dir = Path(out_dir)
     if out_dir.exists():
         raise StudyError(out_dir, "exists; choose a new study folder (an existing one may hold answers)")
-    rng = np.random.default_rng(seed)
     try:
-        pieces = select_clips(corpus, n_clips=n_clips, clip_s=clip_s, rng=rng)
+        plans = plan_clips(corpus, model, n_clips=n_clips, clip_s=clip_s, seed=seed, progress=progress)
     except StudyError as exc:
-        raise StudyError(corpus_path or exc.path, exc.message) from None
-    layouts = balanced_positions(n_clips, rng=rng)
-    recordings = {r.stem: r for r in corpus.recordings}
-    audio_cache: dict[str, tuple[np.ndarray, int]] = {}
-    generated_cache: dict[int, np.ndarray] = {}
-    gen_seeds = {i: int(rng.integers(2**31)) for i in sorted({p[0] for p in pieces})}
-    fps = corpus.fps
+        raise StudyError(corpus_path if exc.path == "corpus" and corpus_path else exc.path, exc.message) from None
     clips = []
     with atomic_dir(out_dir, overwrite=False) as tmp:
         (tmp / "videos").mkdir()
         (tmp / "audio").mkdir()
-        for k, ((si, off, n), layout) in enumerate(tqdm(list(zip(pieces, layouts)), desc="study clips",
-                                                        unit="clip", disable=not progress)):
-            seg = corpus.segments[si]
-            if seg.recording not in recordings:
-                raise StudyError(corpus_path, f"segment of unknown recording {seg.recording!r}")
-            if seg.recording not in audio_cache:
-                audio_cache[seg.recording] = load_audio(recordings[seg.recording].audio_path)
-            audio, sr = audio_cache[seg.recording]
-            if si not in generated_cache:
-                generated_cache[si] = _generated_arms(corpus, model, audio, sr, seg, seed=gen_seeds[si])
-            mi, moff, same = mismatched_window(corpus, si, off, n, rng=rng)
-            mseg = corpus.segments[mi]
-            ci = np.asarray(corpus.channel_index)
-            arms = {"original": np.asarray(seg.full_motion)[off:off + n][:, ci],
-                    "generated": generated_cache[si][off:off + n],
-                    "mismatched": np.asarray(mseg.motion)[moff:moff + n]}
-            motions = [_on_neutral_body(corpus, arms[layout[p]]) for p in POSITIONS]
-            clip_id = f"clip{k + 1:02d}"
-            t0, t1 = (seg.start_frame + off) / fps, (seg.start_frame + off + n) / fps
-            wav = tmp / "audio" / f"{clip_id}.wav"
-            sf.write(wav, audio[int(round(t0 * sr)):int(round(t1 * sr))], sr, subtype="PCM_16")
-            render_video(motions, tmp / "videos" / f"{clip_id}.mp4", audio=wav)
-            clips.append(Clip(id=clip_id, video=f"videos/{clip_id}.mp4", positions=layout, source={
-                "recording": seg.recording, "start_s": t0, "end_s": t1, "n_frames": n,
-                "generated": {"seed": gen_seeds[si], "from_s": seg.start_frame / fps,
-                              "to_s": (seg.start_frame + seg.n_frames) / fps},
-                "mismatched": {"recording": mseg.recording, "same_recording": same,
-                               "start_s": (mseg.start_frame + moff) / fps,
-                               "end_s": (mseg.start_frame + moff + n) / fps},
-            }))
+        for plan in tqdm(plans, desc="rendering", unit="clip", disable=not progress):
+            wav = tmp / "audio" / f"{plan.id}.wav"
+            sf.write(wav, plan.audio, plan.sr, subtype="PCM_16")
+            render_video([plan.motions[plan.positions[p]] for p in POSITIONS],
+                         tmp / "videos" / f"{plan.id}.mp4", audio=wav, size=panel_size)
+            clips.append(Clip(id=plan.id, video=f"videos/{plan.id}.mp4", positions=plan.positions,
+                              source=plan.source))
         write_manifest(tmp, clips, seed=seed, extra={
-            "corpus": corpus_path, "model": model_path, "fps": fps,
-            "settings": {"n_clips": n_clips, "clip_s": list(clip_s), "seed": seed},
+            "corpus": corpus_path, "model": model_path, "fps": corpus.fps,
+            "settings": {"n_clips": n_clips, "clip_s": list(clip_s), "seed": seed,
+                         "panel_size": list(panel_size)},
             "body": "arm channels of each condition on the corpus's neutral pose"})
     return out_dir
