@@ -1,0 +1,51 @@
+"""``gesturegen train CORPUS -o MODEL``: train the HFCRBM on a prepared corpus."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+from ..errors import GestureGenError
+
+
+def register(sub) -> None:
+    p = sub.add_parser("train", help="train the gesture model (CRBM then FCRBM) on a prepared corpus",
+                       description="Train the HFCRBM on a corpus written by `gesturegen prepare`. "
+                                   "Checkpoints go to MODEL.ckpt beside the output; --resume continues "
+                                   "a stopped run from there.")
+    p.add_argument("corpus", metavar="CORPUS", help="corpus folder (from `gesturegen prepare`)")
+    p.add_argument("-o", "--output", required=True, metavar="MODEL", help="model folder to write")
+    p.add_argument("--config", metavar="CFG.toml", help="training settings (TOML; sections [crbm], [fcrbm])")
+    p.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one setting, e.g. crbm.epochs=300 (repeatable)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--resume", action="store_true", help="continue from the checkpoint in MODEL.ckpt")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def checkpoint_path(model_path: str | os.PathLike) -> Path:
+    """Where ``train`` keeps the checkpoint of a run writing ``model_path``."""
+    model_path = Path(model_path)
+    return model_path.with_name(model_path.name + ".ckpt")
+
+
+def run(args) -> int:
+    from ..data.corpus import Corpus
+    from ..models import GestureModel, load_config, parse_overrides, train
+
+    out = Path(args.output)
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir() or not os.access(parent, os.W_OK):
+        raise GestureGenError(out, f"cannot write: folder {str(parent)!r} does not exist or is not writable")
+    if out.exists() and not out.is_dir():
+        raise GestureGenError(out, "cannot write: a file of that name exists (expected a model folder)")
+    config = load_config(args.config, overrides=parse_overrides(args.settings))
+    corpus = Corpus.load(args.corpus)
+    ckpt = checkpoint_path(out)
+    model: GestureModel = train(corpus, config, seed=args.seed, progress=not args.quiet,
+                                checkpoint_dir=ckpt, resume=args.resume)
+    model.save(out)
+    shutil.rmtree(ckpt, ignore_errors=True)
+    return 0

@@ -1,0 +1,170 @@
+"""The generation loop of the stack: B Gibbs chains advanced frame by frame.
+
+This is the hot path (issue 7 item 2, issue 8 "Speed"). The loop body allocates no arrays:
+every product writes into a preallocated buffer (``np.dot(..., out=...)``), the histories
+are ring buffers written twice (slot ``s`` and ``s + order``) so that the last ``order``
+frames are always one contiguous view, precomputed once per ring slot, and everything that
+depends only on the labels (features, factor gains, label-shifted biases) and the random
+numbers are prepared for a chunk of frames at a time, outside the per-frame loop. With B
+chains every matrix-vector product becomes a (B, .) x (., .) matrix-matrix product.
+
+Per frame and chain the loop costs (multiply-adds): ``2 m V F + F (V + H)`` for the dynamic
+biases, ``4 K V F`` for K Gibbs steps of the factored top layer (with ``V = H`` the paper's
+300, F = 200), and ``(n C + H) C`` for the bottom layer's mean-field pass;
+:func:`flops_per_frame` counts them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.special import expit
+
+CHUNK_FRAMES = 64   # frames whose label terms and random numbers are prepared at once
+
+
+def flops_per_frame(stack, *, gibbs_steps: int = 30) -> dict[str, int]:
+    """Floating-point operations (2 per multiply-add) one generated frame of one chain needs."""
+    c, f = stack.crbm, stack.fcrbm
+    V, H, F, m = f.n_visible, f.n_hidden, f.factors, f.order
+    C, n = c.n_visible, c.order
+    dynamic = 2 * (m * V * F + F * V + m * V * F + F * H)
+    gibbs = 2 * gibbs_steps * (V * F + F * H + H * F + F * V)
+    bottom = 2 * (n * C * C + V * C)
+    return {"dynamic": dynamic, "gibbs": gibbs, "bottom": bottom, "total": dynamic + gibbs + bottom}
+
+
+def _seed_state(stack, seed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Bottom history (B, n, C) and top history (B, m, H) from seed frames (B, S, C)."""
+    crbm, n, m = stack.crbm, stack.crbm.order, stack.fcrbm.order
+    B, S, C = seed.shape
+    need = n + m
+    if S < need:
+        seed = np.concatenate([np.repeat(seed[:, :1], need - S, axis=1), seed], axis=1)
+    seed = seed[:, -need:]                                               # (B, n+m, C)
+    win = np.moveaxis(np.lib.stride_tricks.sliding_window_view(seed, n + 1, axis=1), -1, 2)   # (B, m, n+1, C)
+    past = win[:, :, :n].reshape(B * m, n * C).astype(crbm.dtype)
+    h = crbm.hidden_probs(win[:, :, n].reshape(B * m, C).astype(crbm.dtype), past)
+    return seed[:, m:], h.reshape(B, m, crbm.n_hidden)
+
+
+def run_chains(stack, seed: np.ndarray, labels: np.ndarray, *, gibbs_steps: int,
+               rngs: list[np.random.Generator], dtype: np.dtype, init_noise: float,
+               mean_field_last: bool) -> np.ndarray:
+    """Generate (B, T, C) normalised frames; see :meth:`HFCRBM.generate` for the meaning."""
+    crbm, fcrbm = stack.crbm, stack.fcrbm
+    B, T, L = labels.shape
+    n, m, K = crbm.order, fcrbm.order, gibbs_steps
+    C, V, H, F, Fe = crbm.n_visible, fcrbm.n_visible, fcrbm.n_hidden, fcrbm.factors, fcrbm.features
+    if L != fcrbm.n_labels:
+        raise ValueError(f"labels have {L} columns, the model expects {fcrbm.n_labels}")
+    if seed.shape[0] != B or seed.shape[2] != C:
+        raise ValueError(f"seed shape {seed.shape} does not fit {B} chains of {C} channels")
+    if K < 1:
+        raise ValueError(f"gibbs_steps must be >= 1, got {K}")
+    dt = np.dtype(dtype)
+
+    def cast(a):
+        return np.ascontiguousarray(a, dtype=dt)
+
+    cp, fp = crbm.params, fcrbm.params
+    A_b, WT_b, a_b = cast(cp["A"]), cast(cp["W"].T), cast(cp["a"])        # (nC, C), (H_b, C), (C,)
+    D, d = cast(fp["D"]), cast(fp["d"])
+    Wz, Az, Bz, Qv, Qh = (cast(fp[k]) for k in ("Wz", "Az", "Bz", "Qv", "Qh"))
+    a_t, b_t = cast(fp["a"]), cast(fp["b"])
+    Ap, Bp = cast(fp["Ap"]), cast(fp["Bp"])                               # (mV, F)
+    AvT, BhT = cast(fp["Av"].T), cast(fp["Bh"].T)                         # (F, V), (F, H)
+    Wv, WvT, Wh, WhT = cast(fp["Wv"]), cast(fp["Wv"].T), cast(fp["Wh"]), cast(fp["Wh"].T)
+
+    # ring buffers holding each frame twice, and one contiguous "last order frames" view per slot
+    hist_b, hist_t = _seed_state(stack, seed)
+    ring_b = np.empty((B, 2 * n, C), dt)
+    ring_t = np.empty((B, 2 * m, V), dt)
+    ring_b[:, :n] = hist_b
+    ring_b[:, n:] = hist_b
+    ring_t[:, :m] = hist_t
+    ring_t[:, m:] = hist_t
+    past_b = [ring_b[:, s + 1:s + 1 + n].reshape(B, n * C) for s in range(n)]   # views, no copies
+    past_t = [ring_t[:, s + 1:s + 1 + m].reshape(B, m * V) for s in range(m)]
+    last_t = [ring_t[:, s] for s in range(m)]
+
+    # per-chunk buffers: labels, features, gains, biases, random numbers
+    c = min(CHUNK_FRAMES, T) if T else 1
+    Yc = np.empty((c, B, L), dt)
+    Zc = np.empty((c, B, Fe), dt)
+    GW, GA, GB = (np.empty((c, B, F), dt) for _ in range(3))
+    SA, SB = np.empty((c, B, V), dt), np.empty((c, B, H), dt)
+    U = np.empty((B, c, K, H), dt)
+    NZ = np.empty((B, c, V), dt)
+    # per-frame buffers
+    fa, fb, fv, fh = (np.empty((B, F), dt) for _ in range(4))
+    ahat, vin, v = np.empty((B, V), dt), np.empty((B, V), dt), np.empty((B, V), dt)
+    bhat, hp, hs = np.empty((B, H), dt), np.empty((B, H), dt), np.empty((B, H), dt)
+    x, xw = np.empty((B, C), dt), np.empty((B, C), dt)
+    out = np.empty((B, T, C), dt)
+
+    for c0 in range(0, T, c):
+        cj = min(c, T - c0)
+        # label -> features -> factor gains and label-shifted biases, for the whole chunk
+        np.copyto(Yc[:cj], labels[:, c0:c0 + cj].transpose(1, 0, 2), casting="unsafe")
+        np.matmul(Yc[:cj], D, out=Zc[:cj])
+        Zc[:cj] += d
+        np.matmul(Zc[:cj], Wz, out=GW[:cj])
+        np.matmul(Zc[:cj], Az, out=GA[:cj])
+        np.matmul(Zc[:cj], Bz, out=GB[:cj])
+        np.matmul(Zc[:cj], Qv, out=SA[:cj])
+        SA[:cj] += a_t
+        np.matmul(Zc[:cj], Qh, out=SB[:cj])
+        SB[:cj] += b_t
+        for b in range(B):                  # each chain draws from its own generator, in frame order
+            rngs[b].random(dtype=dt, out=U[b, :cj])
+            if init_noise:
+                rngs[b].standard_normal(dtype=dt, out=NZ[b, :cj])
+        if init_noise:
+            NZ[:, :cj] *= init_noise
+
+        for j in range(cj):
+            t = c0 + j
+            st, sb = (t - 1) % m, (t - 1) % n          # slots of frame t-1
+            # dynamic biases from the top layer's past, gated by the labels
+            np.dot(past_t[st], Ap, out=fa)
+            fa *= GA[j]
+            np.dot(fa, AvT, out=ahat)
+            ahat += SA[j]
+            np.dot(past_t[st], Bp, out=fb)
+            fb *= GB[j]
+            np.dot(fb, BhT, out=bhat)
+            bhat += SB[j]
+            g = GW[j]
+            if init_noise:
+                np.add(last_t[st], NZ[:, j], out=v)
+            else:
+                np.copyto(v, last_t[st])
+            for k in range(K):
+                np.dot(v, Wv, out=fv)
+                fv *= g
+                np.dot(fv, WhT, out=hp)
+                hp += bhat
+                expit(hp, out=hp)
+                if mean_field_last and k == K - 1:
+                    h = hp
+                else:
+                    np.less(U[:, j, k], hp, out=hs)
+                    h = hs
+                np.dot(h, Wh, out=fh)
+                fh *= g
+                np.dot(fh, WvT, out=vin)
+                vin += ahat
+                expit(vin, out=v)
+            s = t % m
+            ring_t[:, s] = v
+            ring_t[:, s + m] = v
+            # bottom layer, one mean-field pass: x = a + past A + W h
+            np.dot(past_b[sb], A_b, out=x)
+            np.dot(v, WT_b, out=xw)
+            x += xw
+            x += a_b
+            s = t % n
+            ring_b[:, s] = x
+            ring_b[:, s + n] = x
+            out[:, t] = x
+    return out.astype(np.float64)

@@ -1,0 +1,202 @@
+"""The training configuration: one typed config per layer, loadable from TOML and ``key=value``.
+
+Defaults follow DESIGN.md ("Model") and the throw-away prototype's findings (long training
+matters most); the numbers chosen here were measured on ZEGGS-sized data, see the
+benchmarks (``benchmarks/bench_model.py``). Every field carries a comment saying what it is.
+
+Example TOML::
+
+    dtype = "float32"
+    [crbm]
+    epochs = 1000
+    sparsity_cost = 0.0
+    [fcrbm]
+    factors = 200
+
+and the same as overrides: ``--set crbm.epochs=1000 --set fcrbm.factors=200``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+from ..errors import ConfigError
+
+DTYPES = ("float32", "float64")
+
+
+@dataclass(frozen=True)
+class CRBMConfig:
+    """Bottom layer: Gaussian-visible CRBM (Taylor, Hinton & Roweis 2007) with sparsity."""
+
+    n_hidden: int = 300            # binary hidden units (DESIGN.md default)
+    order: int = 6                 # n: past frames conditioning visible and hidden units
+    cd_k: int = 1                  # Gibbs steps of contrastive divergence (CD-k)
+    epochs: int = 1000             # passes over the training frames (prototype: 1000 worked best)
+    batch_size: int = 100          # frames per mini-batch (Taylor's mocap code uses 100)
+    learning_rate: float = 1e-3    # step for W, B and the biases (per mini-batch mean gradient)
+    learning_rate_ar: float = 1e-4  # smaller step for the autoregressive weights A
+    momentum: float = 0.9          # momentum of all parameter updates
+    weight_decay: float = 2e-4     # L2 on W, A, B only (never on biases), Hinton's guide §9
+    init_std: float = 0.01         # std of the initial weights, Hinton's guide §8
+    sparsity_target: float = 0.1   # p: desired mean activation of each hidden unit
+    sparsity_cost: float = 0.0     # cost of the sparsity penalty; 0 switches it off (see module doc)
+    sparsity_decay: float = 0.95   # lambda of the running mean q = lambda q + (1 - lambda) q_batch
+
+
+@dataclass(frozen=True)
+class FCRBMConfig:
+    """Top layer: label-gated factored CRBM (Taylor & Hinton 2009) on the CRBM's hidden units."""
+
+    n_hidden: int = 300            # binary hidden units (DESIGN.md default)
+    order: int = 6                 # m: past frames of the top layer's visible units
+    factors: int = 200             # F: factors of each three-way interaction
+    features: int = 100            # label -> feature map size (linear layer)
+    cd_k: int = 1                  # Gibbs steps of contrastive divergence
+    epochs: int = 900              # passes over the training frames (prototype: 900 worked best)
+    batch_size: int = 100          # frames per mini-batch
+    learning_rate: float = 1e-3    # step for every parameter (per mini-batch mean gradient)
+    momentum: float = 0.9          # momentum of all parameter updates
+    weight_decay: float = 2e-4     # L2 on weight matrices only (never on biases)
+    init_std: float = 0.01         # std of the initial factor weights; label gains start ~N(0, 1)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything ``gesturegen train`` needs besides the corpus."""
+
+    crbm: CRBMConfig = field(default_factory=CRBMConfig)
+    fcrbm: FCRBMConfig = field(default_factory=FCRBMConfig)
+    dtype: str = "float32"         # arithmetic of training: "float32" (fast) or "float64"
+    checkpoint_every: int = 50     # epochs between checkpoints (when a checkpoint folder is given)
+
+    def __post_init__(self):
+        _validate(self)
+
+    def to_dict(self) -> dict:
+        """A JSON/TOML-ready nested dict of every field (the resolved config)."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict, *, source: str | os.PathLike | None = None) -> "TrainConfig":
+        """Build from a nested dict (unknown keys and bad values raise :class:`ConfigError`)."""
+        if not isinstance(d, dict):
+            raise ConfigError(source, "a config must be a table of settings")
+        flat = {}
+        for key, value in d.items():
+            if isinstance(value, dict):
+                for sub, v in value.items():
+                    flat[f"{key}.{sub}"] = v
+            else:
+                flat[key] = value
+        return cls().replace(flat, source=source)
+
+    def replace(self, settings: dict, *, source: str | os.PathLike | None = None) -> "TrainConfig":
+        """A copy with dotted-key settings applied, e.g. ``{"crbm.epochs": 300}``.
+
+        Values may be typed (from TOML) or strings (from ``--set``); strings are parsed to the
+        field's type.
+        """
+        top = {f.name: getattr(self, f.name) for f in fields(self)}
+        layers = {name: {f.name: getattr(top[name], f.name) for f in fields(top[name])}
+                  for name in ("crbm", "fcrbm")}
+        for key, value in settings.items():
+            where = source if source is not None else key
+            parts = str(key).split(".")
+            if len(parts) == 2 and parts[0] in layers:
+                layer_cls = type(top[parts[0]])
+                ftypes = {f.name: f.type for f in fields(layer_cls)}
+                if parts[1] not in ftypes:
+                    raise ConfigError(where, f"unknown setting {key!r}; {parts[0]} settings are "
+                                             f"{', '.join(sorted(ftypes))}")
+                layers[parts[0]][parts[1]] = _coerce(value, ftypes[parts[1]], key, where)
+            elif len(parts) == 1 and parts[0] in top and parts[0] not in layers:
+                ftype = {f.name: f.type for f in fields(self)}[parts[0]]
+                top[parts[0]] = _coerce(value, ftype, key, where)
+            else:
+                known = ["crbm.*", "fcrbm.*"] + [f.name for f in fields(self) if f.name not in layers]
+                raise ConfigError(where, f"unknown setting {key!r}; known: {', '.join(known)}")
+        top["crbm"] = CRBMConfig(**layers["crbm"])
+        top["fcrbm"] = FCRBMConfig(**layers["fcrbm"])
+        try:
+            return TrainConfig(**top)
+        except ConfigError as exc:
+            raise ConfigError(source if source is not None else exc.path, exc.message) from None
+
+
+def _coerce(value, ftype, key: str, where):
+    """Convert ``value`` to the field type named ``ftype`` ("int", "float", "str")."""
+    name = ftype if isinstance(ftype, str) else ftype.__name__
+    try:
+        if name == "int":
+            if isinstance(value, bool) or (isinstance(value, float) and not value.is_integer()):
+                raise ValueError
+            return int(value) if not isinstance(value, str) else int(value.strip())
+        if name == "float":
+            if isinstance(value, bool):
+                raise ValueError
+            return float(value)
+        if name == "str":
+            return str(value).strip()
+    except (TypeError, ValueError):
+        pass
+    raise ConfigError(where, f"{key} must be {'an' if name == 'int' else 'a'} {name}, got {value!r}")
+
+
+def _validate(cfg: TrainConfig) -> None:
+    """Raise ConfigError naming the first out-of-range field."""
+    if cfg.dtype not in DTYPES:
+        raise ConfigError("dtype", f"dtype must be one of {', '.join(DTYPES)}, got {cfg.dtype!r}")
+    if cfg.checkpoint_every < 1:
+        raise ConfigError("checkpoint_every", f"must be >= 1, got {cfg.checkpoint_every}")
+    for layer in ("crbm", "fcrbm"):
+        c = getattr(cfg, layer)
+        positive = ["n_hidden", "order", "cd_k", "batch_size"] + (["factors", "features"] if layer == "fcrbm" else [])
+        for name in positive:
+            if getattr(c, name) < 1:
+                raise ConfigError(f"{layer}.{name}", f"must be >= 1, got {getattr(c, name)}")
+        if c.epochs < 0:
+            raise ConfigError(f"{layer}.epochs", f"must be >= 0, got {c.epochs}")
+        for name in ("learning_rate", "weight_decay", "init_std") + (("learning_rate_ar", "sparsity_cost") if layer == "crbm" else ()):
+            v = getattr(c, name)
+            if not (v >= 0 and v < float("inf")):
+                raise ConfigError(f"{layer}.{name}", f"must be a finite number >= 0, got {v}")
+        if not 0 <= c.momentum < 1:
+            raise ConfigError(f"{layer}.momentum", f"must be in [0, 1), got {c.momentum}")
+        if layer == "crbm":
+            if not 0 < c.sparsity_target < 1:
+                raise ConfigError("crbm.sparsity_target", f"must be in (0, 1), got {c.sparsity_target}")
+            if not 0 <= c.sparsity_decay < 1:
+                raise ConfigError("crbm.sparsity_decay", f"must be in [0, 1), got {c.sparsity_decay}")
+
+
+def parse_overrides(items: list[str] | tuple[str, ...]) -> dict:
+    """``["crbm.epochs=300", ...]`` -> ``{"crbm.epochs": "300", ...}`` (ConfigError on bad items)."""
+    out = {}
+    for item in items:
+        key, sep, value = str(item).partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(item, "a setting must look like key=value, e.g. crbm.epochs=300")
+        out[key.strip()] = value
+    return out
+
+
+def load_config(path: str | os.PathLike | None = None, *, overrides: dict | None = None) -> TrainConfig:
+    """The defaults, updated from a TOML file and then from ``overrides`` (dotted keys)."""
+    cfg = TrainConfig()
+    if path is not None:
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise ConfigError(path, "config file not found") from None
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise ConfigError(path, f"not valid TOML ({exc})") from None
+        cfg = TrainConfig.from_dict(data, source=path)
+    if overrides:
+        cfg = cfg.replace(overrides)
+    return cfg

@@ -1,0 +1,281 @@
+"""Greedy training of the stack (Chiu & Marsella section 3.4, Fig. 4) with resumable checkpoints.
+
+1. The CRBM on the z-scored arm frames, every frame whose ``n`` frames of history lie in
+   the same segment; CD-k, momentum, weight decay on weights, a smaller learning rate for
+   the autoregressive weights, optional sparsity (see :mod:`.crbm`).
+2. The CRBM is frozen; its hidden probabilities of every segment are the FCRBM's visible
+   data, with ``m`` frames of history inside the segment and the frame's label vector.
+
+One ``numpy.random.Generator`` (from ``seed``) draws everything: initial weights, the
+mini-batch order of every epoch and the CD samples. A checkpoint (``checkpoint.npz`` +
+``checkpoint.json``, no pickle) is written every ``checkpoint_every`` epochs and at the end
+of each layer; it holds the parameters, the momentum terms, the sparsity running mean,
+the epoch and the generator's state, so a resumed run is bit-identical to an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+from tqdm import tqdm
+
+from .._atomic import atomic_dir
+from ..errors import CorpusError, ModelError
+from .config import TrainConfig
+from .crbm import CRBM, WEIGHTS as CRBM_WEIGHTS, history_windows
+from .fcrbm import FCRBM, WEIGHTS as FCRBM_WEIGHTS
+from .hfcrbm import HFCRBM
+from .model import GestureModel
+
+CHECKPOINT_FORMAT = "gesturegen-checkpoint"
+CHECKPOINT_VERSION = 1
+
+
+def _bottom_data(corpus, dtype) -> tuple[list[np.ndarray], list]:
+    """The z-scored arm motion of every training segment (in ``dtype``), and the segments."""
+    segs = corpus.train_segments()
+    if not segs:
+        raise CorpusError(None, "the corpus has no training segments; prepare it again with more data")
+    xs = [corpus.normalise(np.asarray(s.motion, dtype=np.float64)).astype(dtype) for s in segs]
+    return xs, segs
+
+
+def _fingerprint(xs, segs) -> str:
+    h = hashlib.sha256()
+    for x, s in zip(xs, segs):
+        h.update(np.ascontiguousarray(x).tobytes())
+        h.update(np.ascontiguousarray(s.labels, dtype=np.float32).tobytes())
+    return h.hexdigest()
+
+
+def _stack_windows(pairs):
+    vs, ps = zip(*pairs)
+    return np.concatenate(vs), np.concatenate(ps)
+
+
+class _Layer:
+    """The mutable training state of one layer: parameters, momentum, sparsity mean, epoch."""
+
+    def __init__(self, model, *, velocity=None, q=None, epoch: int = 0, errors=None):
+        self.model = model
+        self.velocity = velocity if velocity is not None else {k: np.zeros_like(v) for k, v in model.params.items()}
+        self.q = q
+        self.epoch = epoch
+        self.errors = list(errors or [])
+        self._scratch = {}
+
+    def update(self, grad: dict, lrs: dict, *, momentum: float, weight_decay: float, weights) -> None:
+        # vel = momentum vel + lr (grad - decay param); param += vel, in place (grad is ours)
+        for name, param in self.model.params.items():
+            g, vel, lr = grad[name], self.velocity[name], lrs[name]
+            g *= lr
+            if name in weights and weight_decay:
+                scratch = self._scratch.setdefault(name, np.empty_like(param))
+                np.multiply(param, lr * weight_decay, out=scratch)
+                g -= scratch
+            vel *= momentum
+            vel += g
+            param += vel
+
+
+def _crbm_epoch(layer: _Layer, v, past, cfg, rng) -> float:
+    crbm = layer.model
+    lrs = {k: cfg.learning_rate for k in crbm.params}
+    lrs["A"] = cfg.learning_rate_ar
+    N = v.shape[0]
+    perm = rng.permutation(N)
+    err = 0.0
+    for i0 in range(0, N, cfg.batch_size):
+        idx = perm[i0:i0 + cfg.batch_size]
+        vb, pb = v[idx], past[idx]
+        grad, e, h_data = crbm.cd_gradient(vb, pb, rng, k=cfg.cd_k)
+        if cfg.sparsity_cost:
+            # Hinton's guide section 11 / Chiu & Marsella 3.3: pull the running mean q to p
+            lam = cfg.sparsity_decay
+            layer.q = lam * layer.q + (1 - lam) * h_data.mean(axis=0)
+            s = cfg.sparsity_cost * (cfg.sparsity_target - layer.q)          # (H,)
+            grad["b"] += s
+            grad["W"] += np.outer(vb.mean(axis=0), s)
+            grad["B"] += np.outer(pb.mean(axis=0), s)
+        layer.update(grad, lrs, momentum=cfg.momentum, weight_decay=cfg.weight_decay, weights=CRBM_WEIGHTS)
+        err += e * len(idx)
+    return err / N
+
+
+def _fcrbm_epoch(layer: _Layer, v, past, y, cfg, rng) -> float:
+    fcrbm = layer.model
+    lrs = {k: cfg.learning_rate for k in fcrbm.params}
+    N = v.shape[0]
+    perm = rng.permutation(N)
+    err = 0.0
+    for i0 in range(0, N, cfg.batch_size):
+        idx = perm[i0:i0 + cfg.batch_size]
+        grad, e = fcrbm.cd_gradient(v[idx], past[idx], y[idx], rng, k=cfg.cd_k)
+        layer.update(grad, lrs, momentum=cfg.momentum, weight_decay=cfg.weight_decay, weights=FCRBM_WEIGHTS)
+        err += e * len(idx)
+    return err / N
+
+
+# ---------------------------------------------------------------------- checkpoints
+def _save_checkpoint(path: Path, *, phase: str, crbm: _Layer, fcrbm: _Layer | None, rng, meta: dict) -> None:
+    arrays = {f"crbm_{k}": v for k, v in crbm.model.params.items()}
+    arrays.update({f"crbm_vel_{k}": v for k, v in crbm.velocity.items()})
+    if crbm.q is not None:
+        arrays["crbm_q"] = crbm.q
+    if fcrbm is not None:
+        arrays.update({f"fcrbm_{k}": v for k, v in fcrbm.model.params.items()})
+        arrays.update({f"fcrbm_vel_{k}": v for k, v in fcrbm.velocity.items()})
+    info = dict(meta, format=CHECKPOINT_FORMAT, format_version=CHECKPOINT_VERSION, phase=phase,
+                crbm_epoch=crbm.epoch, crbm_errors=crbm.errors,
+                fcrbm_epoch=fcrbm.epoch if fcrbm else 0, fcrbm_errors=fcrbm.errors if fcrbm else [],
+                rng_state=rng.bit_generator.state)
+    with atomic_dir(path) as tmp:
+        np.savez(tmp / "checkpoint.npz", **arrays)
+        (tmp / "checkpoint.json").write_text(json.dumps(info))
+
+
+def _load_checkpoint(path: Path, meta: dict):
+    jpath, npath = path / "checkpoint.json", path / "checkpoint.npz"
+    if not (jpath.is_file() and npath.is_file()):
+        raise ModelError(path, "no checkpoint to resume from; train without --resume")
+    try:
+        info = json.loads(jpath.read_text())
+        with np.load(npath, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except Exception as exc:  # noqa: BLE001 - any unreadable checkpoint gets the same answer
+        raise ModelError(path, f"checkpoint is unreadable ({exc}); train without --resume") from None
+    if info.get("format") != CHECKPOINT_FORMAT or info.get("format_version") != CHECKPOINT_VERSION:
+        raise ModelError(jpath, "not a gesturegen checkpoint of this version; train without --resume")
+    for key in ("config", "seed", "corpus"):
+        if info.get(key) != meta[key]:
+            raise ModelError(path, f"checkpoint was made with a different {key}; train without --resume "
+                                   "or with the same settings")
+    try:
+        crbm = CRBM({k[5:]: v for k, v in arrays.items() if k.startswith("crbm_") and not k.startswith(("crbm_vel_", "crbm_q"))})
+        cl = _Layer(crbm, velocity={k: arrays[f"crbm_vel_{k}"] for k in crbm.params},
+                    q=arrays.get("crbm_q"), epoch=info["crbm_epoch"], errors=info["crbm_errors"])
+        fl = None
+        if info["phase"] == "fcrbm":
+            fc = FCRBM({k[6:]: v for k, v in arrays.items() if k.startswith("fcrbm_") and not k.startswith("fcrbm_vel_")})
+            fl = _Layer(fc, velocity={k: arrays[f"fcrbm_vel_{k}"] for k in fc.params},
+                        epoch=info["fcrbm_epoch"], errors=info["fcrbm_errors"])
+        rng = np.random.Generator(np.random.PCG64())
+        rng.bit_generator.state = info["rng_state"]
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ModelError(path, f"checkpoint is inconsistent ({exc}); train without --resume") from None
+    return info["phase"], cl, fl, rng, float(info.get("seconds", 0.0))
+
+
+# ---------------------------------------------------------------------- the training run
+def train(corpus, config: TrainConfig | None = None, *, seed: int = 0, progress: bool = True,
+          checkpoint_dir: str | os.PathLike | None = None, resume: bool = False,
+          on_epoch: Callable[[str, int, float], None] | None = None) -> GestureModel:
+    """Train the HFCRBM on a prepared corpus.
+
+    Parameters
+    ----------
+    corpus : gesturegen.data.corpus.Corpus
+    config : TrainConfig, optional
+        Defaults when omitted.
+    seed : int
+        Seeds the single random generator of the run.
+    progress : bool
+        A tqdm bar per layer on stderr with the epoch's reconstruction error.
+    checkpoint_dir : path, optional
+        Folder for the checkpoint (replaced atomically at every checkpoint).
+    resume : bool
+        Continue from the checkpoint in ``checkpoint_dir`` (ModelError when there is none or
+        when it was made with another config, seed or corpus).
+    on_epoch : callable(layer, epoch, recon_error), optional
+        Called after every epoch (and after its checkpoint); may raise to stop the run.
+
+    Returns
+    -------
+    GestureModel
+    """
+    cfg = config if config is not None else TrainConfig()
+    dtype = np.dtype(cfg.dtype)
+    ccfg, fcfg = cfg.crbm, cfg.fcrbm
+    xs, segs = _bottom_data(corpus, dtype)
+    n, m = ccfg.order, fcfg.order
+    usable = [(x, s) for x, s in zip(xs, segs) if x.shape[0] > n + m]
+    if not usable:
+        raise CorpusError(None, f"no training segment is longer than {n + m} frames (the two layers' "
+                                "orders); lower crbm.order / fcrbm.order or prepare more data")
+    meta = {"config": cfg.to_dict(), "seed": int(seed), "corpus": _fingerprint(xs, segs)}
+    ckpt = Path(checkpoint_dir) if checkpoint_dir is not None else None
+    if resume and ckpt is None:
+        raise ModelError(None, "resume needs a checkpoint folder")
+
+    v_b, past_b = _stack_windows([history_windows(x, n) for x, _ in usable])
+    t_start = time.perf_counter()
+    seconds_before = 0.0
+    if resume:
+        phase, crbm_l, fcrbm_l, rng, seconds_before = _load_checkpoint(ckpt, meta)
+    else:
+        rng = np.random.default_rng(seed)
+        crbm_l = _Layer(CRBM.initialise(v_b.shape[1], n_hidden=ccfg.n_hidden, order=n, rng=rng,
+                                        init_std=ccfg.init_std, dtype=dtype))
+        phase, fcrbm_l = "crbm", None
+    if crbm_l.q is None and ccfg.sparsity_cost:
+        crbm_l.q = crbm_l.model.hidden_probs(v_b, past_b).mean(axis=0)
+
+    def checkpoint(force: bool, epoch: int):
+        if ckpt is not None and (force or epoch % cfg.checkpoint_every == 0):
+            _save_checkpoint(ckpt, phase=phase, crbm=crbm_l, fcrbm=fcrbm_l, rng=rng,
+                             meta=dict(meta, seconds=seconds_before + time.perf_counter() - t_start))
+
+    if phase == "crbm":
+        with tqdm(total=ccfg.epochs, initial=crbm_l.epoch, desc="CRBM", file=sys.stderr,
+                  disable=not progress, unit="epoch", dynamic_ncols=True) as bar:
+            while crbm_l.epoch < ccfg.epochs:
+                err = _crbm_epoch(crbm_l, v_b, past_b, ccfg, rng)
+                crbm_l.epoch += 1
+                crbm_l.errors.append(err)
+                bar.update(1)
+                bar.set_postfix(recon=f"{err:.4f}")
+                if crbm_l.epoch < ccfg.epochs:
+                    checkpoint(False, crbm_l.epoch)
+                    if on_epoch is not None:
+                        on_epoch("crbm", crbm_l.epoch, err)
+                    continue
+                # the CRBM is done: freeze it, start the FCRBM from the same generator
+                phase = "fcrbm"
+                fcrbm_l = _Layer(FCRBM.initialise(ccfg.n_hidden, corpus.n_labels, n_hidden=fcfg.n_hidden,
+                                                  order=m, factors=fcfg.factors, features=fcfg.features,
+                                                  rng=rng, init_std=fcfg.init_std, dtype=dtype))
+                checkpoint(True, crbm_l.epoch)
+                if on_epoch is not None:
+                    on_epoch("crbm", crbm_l.epoch, err)
+        if fcrbm_l is None:   # crbm.epochs == 0
+            phase = "fcrbm"
+            fcrbm_l = _Layer(FCRBM.initialise(ccfg.n_hidden, corpus.n_labels, n_hidden=fcfg.n_hidden,
+                                              order=m, factors=fcfg.factors, features=fcfg.features,
+                                              rng=rng, init_std=fcfg.init_std, dtype=dtype))
+
+    stack = HFCRBM(crbm_l.model, fcrbm_l.model)
+    tops = [stack.top_windows(x, s.labels) for x, s in usable]
+    v_t, past_t, y_t = (np.concatenate(a) for a in zip(*tops))
+    with tqdm(total=fcfg.epochs, initial=fcrbm_l.epoch, desc="FCRBM", file=sys.stderr,
+              disable=not progress, unit="epoch", dynamic_ncols=True) as bar:
+        while fcrbm_l.epoch < fcfg.epochs:
+            err = _fcrbm_epoch(fcrbm_l, v_t, past_t, y_t, fcfg, rng)
+            fcrbm_l.epoch += 1
+            fcrbm_l.errors.append(err)
+            bar.update(1)
+            bar.set_postfix(recon=f"{err:.4f}")
+            checkpoint(fcrbm_l.epoch == fcfg.epochs, fcrbm_l.epoch)
+            if on_epoch is not None:
+                on_epoch("fcrbm", fcrbm_l.epoch, err)
+
+    training = {"seed": int(seed), "crbm_recon_error": crbm_l.errors, "fcrbm_recon_error": fcrbm_l.errors,
+                "seconds": seconds_before + time.perf_counter() - t_start,
+                "crbm_frames": int(v_b.shape[0]), "fcrbm_frames": int(v_t.shape[0])}
+    return GestureModel.from_corpus(stack, corpus, train_config=cfg.to_dict(), training=training)

@@ -1,0 +1,211 @@
+"""The stack: the fast generation loop against a plain reference, batching, save/load, errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from _models_synthetic import sinusoid_corpus, tiny_config
+from gesturegen.errors import ModelError
+from gesturegen.models import GestureModel, train
+from gesturegen.models.chains import CHUNK_FRAMES, flops_per_frame
+
+
+@pytest.fixture(scope="module")
+def corpus():
+    return sinusoid_corpus(periods=(12.0, 18.0), n_segments=2, frames_per_segment=200)
+
+
+@pytest.fixture(scope="module")
+def model(corpus) -> GestureModel:
+    cfg = tiny_config(crbm__epochs=60, fcrbm__epochs=60, crbm__learning_rate=1e-2,
+                      crbm__learning_rate_ar=1e-3, fcrbm__learning_rate=1e-2, dtype="float64")
+    return train(corpus, cfg, progress=False)
+
+
+def _labels(rng, T, L=10):
+    return 0.3 * rng.standard_normal((T, L))
+
+
+def _reference_generate(stack, seed, labels, U, *, K):
+    """Per-frame generation written plainly with the layer methods (float64, no noise)."""
+    crbm, fcrbm = stack.crbm, stack.fcrbm
+    n, m = crbm.order, fcrbm.order
+    seed = np.concatenate([np.repeat(seed[:1], n + m - len(seed), axis=0), seed])[-(n + m):]
+    xs = list(seed)
+    hs = list(stack.hidden_probabilities(seed))                   # m bottom hidden vectors
+    out = []
+    for t in range(len(labels)):
+        past_t = np.concatenate(hs[-m:])[None]
+        ctx = fcrbm.context(past_t, labels[t][None])
+        v = hs[-1][None]
+        for k in range(K):
+            p = fcrbm.hidden_probs(v, ctx)
+            v = fcrbm.visible_mean((U[t, k] < p).astype(float), ctx)
+        x = crbm.visible_mean(v, np.concatenate(xs[-n:])[None])[0]
+        hs.append(v[0])
+        xs.append(x)
+        out.append(x)
+    return np.array(out)
+
+
+def test_fast_loop_equals_plain_reference(model, rng):
+    T, K = 40, 5
+    assert T <= CHUNK_FRAMES
+    labels = _labels(rng, T)
+    seed = rng.standard_normal((3, model.stack.n_channels))
+    out = model.generate_normalised(seed, labels, gibbs_steps=K, rng=np.random.default_rng(7),
+                                    dtype="float64", init_noise=0.0)
+    U = np.random.default_rng(7).random((T, K, model.stack.fcrbm.n_hidden))
+    ref = _reference_generate(model.stack, seed, labels, U, K=K)
+    np.testing.assert_allclose(out, ref, atol=1e-10)
+
+
+def test_seeded_generation_is_reproducible_and_seeds_differ(model, corpus, rng):
+    labels = _labels(rng, 150)                            # spans several chunks
+    seed = corpus.normalise(corpus.segments[0].motion[:10])
+    a = model.generate_normalised(seed, labels, rng=3)
+    b = model.generate_normalised(seed, labels, rng=3)
+    c = model.generate_normalised(seed, labels, rng=4)
+    assert a.shape == (150, model.stack.n_channels) and a.dtype == np.float64
+    np.testing.assert_array_equal(a, b)
+    assert np.max(np.abs(a - c)) > 1e-4                   # a tiny, nearly deterministic model
+    assert a.std() > 0.2
+
+
+def test_batched_chains_equal_per_utterance_chains(model, rng):
+    B, T = 3, 90
+    labels = np.stack([_labels(rng, T) for _ in range(B)])
+    seeds = rng.standard_normal((B, 2, model.stack.n_channels))
+    batched = model.generate_normalised(seeds, labels, dtype="float64",
+                                        rng=[np.random.default_rng(10 + b) for b in range(B)])
+    assert batched.shape == (B, T, model.stack.n_channels)
+    for b in range(B):
+        single = model.generate_normalised(seeds[b], labels[b], dtype="float64", rng=np.random.default_rng(10 + b))
+        np.testing.assert_allclose(batched[b], single, atol=1e-9)   # only BLAS rounding differs
+
+
+def test_one_generator_for_a_batch_is_spawned_per_chain(model, rng):
+    labels = np.stack([_labels(rng, 30) for _ in range(2)])
+    seed = np.zeros((1, model.stack.n_channels))
+    batched = model.generate_normalised(seed, labels, dtype="float64", rng=np.random.default_rng(5))
+    children = np.random.default_rng(5).spawn(2)
+    for b in range(2):
+        single = model.generate_normalised(seed, labels[b], dtype="float64", rng=children[b])
+        np.testing.assert_allclose(batched[b], single, atol=1e-9)
+
+
+def test_float32_generation_tracks_float64_at_first(model, rng):
+    labels = _labels(rng, 3)
+    seed = np.zeros((1, model.stack.n_channels))
+    a = model.generate_normalised(seed, labels, rng=1, dtype="float64", mean_field_last=True, init_noise=0.0)
+    b = model.generate_normalised(seed, labels, rng=1, dtype="float32", mean_field_last=True, init_noise=0.0)
+    # different random streams per dtype, so only the scale agrees; both are finite and bounded
+    assert np.all(np.isfinite(b)) and np.abs(b).max() < 10 * max(np.abs(a).max(), 1.0)
+
+
+def test_flop_count_matches_the_paper_sizes():
+    class _L:  # the default sizes: C=24, n=m=6, 300 hidden, 200 factors
+        pass
+    crbm, fcrbm = _L(), _L()
+    crbm.n_visible, crbm.order = 24, 6
+    fcrbm.n_visible, fcrbm.n_hidden, fcrbm.factors, fcrbm.order = 300, 300, 200, 6
+    stack = _L()
+    stack.crbm, stack.fcrbm = crbm, fcrbm
+    f = flops_per_frame(stack, gibbs_steps=30)
+    assert f["gibbs"] == 2 * 30 * 4 * 300 * 200
+    assert f["total"] == f["gibbs"] + f["dynamic"] + f["bottom"]
+
+
+def test_one_step_prediction_shape_and_determinism(model, corpus):
+    x = corpus.normalise(corpus.segments[0].motion)
+    k = model.stack.context_frames
+    hist = np.stack([x[i:i + k] for i in range(5)])
+    y = corpus.segments[0].labels[k:k + 5]
+    p1 = model.stack.predict(hist, y)
+    np.testing.assert_array_equal(p1, model.stack.predict(hist, y))
+    assert p1.shape == (5, model.stack.n_channels)
+
+
+# ---------------------------------------------------------------------- files
+def test_save_load_round_trip_is_bit_identical(model, corpus, tmp_path, rng):
+    path = model.save(tmp_path / "model")
+    loaded = GestureModel.load(path)
+    for name, a in model.stack.fcrbm.params.items():
+        np.testing.assert_array_equal(loaded.stack.fcrbm.params[name], a)
+        assert loaded.stack.fcrbm.params[name].dtype == a.dtype
+    labels = _labels(rng, 50)
+    seed = np.zeros((1, model.stack.n_channels))
+    np.testing.assert_array_equal(model.generate_normalised(seed, labels, rng=9),
+                                  loaded.generate_normalised(seed, labels, rng=9))
+    assert loaded.channel_names == corpus.channel_names
+    assert loaded.skeleton.names == corpus.skeleton.names
+    np.testing.assert_array_equal(loaded.correlations, np.concatenate([s.correlations for s in corpus.segments]))
+    assert loaded.max_wrist_accel == corpus.max_wrist_accel and loaded.label_window == corpus.label_window
+    assert loaded.corpus_config == corpus.config and loaded.fps == corpus.fps
+    assert loaded.train_config["crbm"]["n_hidden"] == 16
+    np.testing.assert_array_equal(loaded.mean, corpus.mean)
+
+
+def _rewrite_npz(path, **changes):
+    with np.load(path / "model.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    for k, v in changes.items():
+        if v is None:
+            arrays.pop(k)
+        else:
+            arrays[k] = v
+    np.savez(path / "model.npz", **arrays)
+
+
+@pytest.mark.parametrize("damage, match", [
+    (lambda p: (p / "model.npz").unlink(), "missing"),
+    (lambda p: (p / "model.npz").write_bytes(b"PK\x03\x04 garbage"), "corrupt"),
+    (lambda p: (p / "model.json").write_text("{not json"), "JSON"),
+    (lambda p: _rewrite_npz(p, fcrbm_Wv=None), "missing: fcrbm_Wv"),
+    (lambda p: _rewrite_npz(p, fcrbm_Wv=np.zeros((3, 3))), "shape"),
+    (lambda p: _rewrite_npz(p, crbm_W=np.array([{"a": 1}], dtype=object)), "pickle"),
+    (lambda p: _rewrite_npz(p, mean=np.full(6, np.nan)), "finite"),
+])
+def test_load_rejects_damaged_model_folders(model, tmp_path, damage, match):
+    path = model.save(tmp_path / "model")
+    damage(path)
+    with pytest.raises(ModelError, match=match):
+        GestureModel.load(path)
+
+
+def test_load_rejects_other_format_versions(model, tmp_path):
+    path = model.save(tmp_path / "model")
+    meta = json.loads((path / "model.json").read_text())
+    meta["format_version"] = 99
+    (path / "model.json").write_text(json.dumps(meta))
+    with pytest.raises(ModelError, match="version"):
+        GestureModel.load(path)
+    with pytest.raises(ModelError, match="not a model folder"):
+        GestureModel.load(tmp_path / "nowhere")
+
+
+def test_failed_save_leaves_existing_model_untouched(model, tmp_path, monkeypatch):
+    path = model.save(tmp_path / "model")
+    before = (path / "model.npz").read_bytes()
+
+    def boom(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(np, "savez", boom)
+    with pytest.raises(OSError):
+        model.save(path)
+    assert (path / "model.npz").read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["model"]
+
+
+@pytest.mark.parametrize("labels, seed, match", [
+    (np.zeros((10, 7)), np.zeros((1, 6)), "labels"),
+    (np.zeros((10, 10)), np.zeros((1, 5)), "seed"),
+    (np.full((10, 10), np.nan), np.zeros((1, 6)), "finite"),
+])
+def test_generation_rejects_bad_inputs(model, labels, seed, match):
+    with pytest.raises(ModelError, match=match):
+        model.generate_normalised(seed, labels)
