@@ -1,0 +1,116 @@
+"""``gesturegen generate SPEECH.wav [MORE.wav ...] -o OUT.bvh|OUTDIR``: the product's main job."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..errors import ConfigError
+
+
+def _correlation(text: str):
+    if text == "sample":
+        return "sample"
+    try:
+        value = float(text)
+    except ValueError:
+        path = Path(text)
+        if path.suffix.lower() in (".csv", ".txt", ".npy"):
+            return path
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not 'sample', a number in [-1, 1], or a .csv/.npy curve file") from None
+    if not -1.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"correlation {value} is outside [-1, 1]")
+    return value
+
+
+def _load_curve(path: Path):
+    import numpy as np
+
+    if not path.is_file():
+        raise ConfigError(path, "correlation curve file does not exist")
+    try:
+        if path.suffix.lower() == ".npy":
+            curve = np.load(path, allow_pickle=False)
+        else:
+            curve = np.loadtxt(path, delimiter=",", ndmin=1)
+    except (ValueError, OSError) as exc:
+        raise ConfigError(path, f"cannot read a correlation curve ({exc}); expected rows of 1 or 4 numbers") from None
+    return curve
+
+
+def register(sub) -> None:
+    p = sub.add_parser("generate", help="turn speech into arm-gesture animation (BVH, optional MP4 preview)",
+                       description="Generate arm gestures for one or more speech files with the shipped "
+                                   "default model or a model folder from `gesturegen train`. With one "
+                                   "input, -o names the BVH; with several, -o is a folder that gets "
+                                   "<stem>.bvh (and <stem>.mp4 with --video).")
+    p.add_argument("speech", nargs="+", help="speech files (WAV, FLAC, OGG)")
+    p.add_argument("-o", "--output", required=True, help="BVH file (one input) or folder (several)")
+    p.add_argument("--model", help="model folder (default: the shipped model)")
+    p.add_argument("--video", nargs="?", const=True, default=None, metavar="OUT.mp4",
+                   help="also write a stick-figure preview with the speech; without a path (or with "
+                        "several inputs) it goes beside the BVH as <stem>.mp4")
+    p.add_argument("--seed", type=int, default=0, help="random seed; the same seed gives the same motion (default 0)")
+    p.add_argument("--correlation", type=_correlation, default="sample", metavar="X",
+                   help="how closely motion follows prosody: 'sample' (from the training data, the "
+                        "paper's choice; default), a number in [-1, 1], or a CSV/NPY curve with one "
+                        "row per frame (1 or 4 columns)")
+    p.add_argument("--initial-pose", metavar="POSE.bvh", help="seed pose (first frames of a BVH of the training skeleton)")
+    p.add_argument("--gibbs-steps", type=int, default=30, help="top-layer Gibbs steps per frame (default 30)")
+    p.add_argument("--no-smooth", action="store_true", help="skip the paper's wrist-acceleration smoothing")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def _outputs(speech: list[str], output: str, video) -> list[tuple[Path, Path | None]]:
+    out = Path(output)
+    many = len(speech) > 1 or out.is_dir() or output.endswith(("/", "\\"))
+    if many:
+        if out.exists() and not out.is_dir():
+            raise ConfigError(out, "with several inputs -o must be a folder")
+        stems = [Path(s).stem for s in speech]
+        if len(set(stems)) != len(stems):
+            raise ConfigError(out, "two inputs share a file stem; their outputs would overwrite each other")
+        pairs = [(out / f"{st}.bvh", (out / f"{st}.mp4") if video else None) for st in stems]
+    else:
+        if out.suffix.lower() != ".bvh":
+            raise ConfigError(out, "the output file must end in .bvh (or name a folder)")
+        vid = None if not video else (out.with_suffix(".mp4") if video is True else Path(video))
+        pairs = [(out, vid)]
+    return pairs
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from ..defaults import default_model_path
+    from ..generation import generate_many
+    from ..models import GestureModel
+    from ..motion.bvh import write_bvh
+    from ..render.video import render_video
+
+    pairs = _outputs(args.speech, args.output, args.video)
+    for s in args.speech:
+        if not Path(s).is_file():
+            raise ConfigError(s, "speech file does not exist")
+    if len(pairs) > 1:
+        Path(args.output).mkdir(parents=True, exist_ok=True)
+    model_dir = args.model if args.model else default_model_path()
+    model = GestureModel.load(model_dir)
+    correlation = _load_curve(args.correlation) if isinstance(args.correlation, Path) else args.correlation
+    motions = generate_many(model, args.speech, seeds=[args.seed] * len(args.speech),
+                            correlation=correlation, initial_pose=args.initial_pose,
+                            gibbs_steps=args.gibbs_steps, smooth=not args.no_smooth)
+    bar = tqdm(total=len(pairs), desc="writing", unit="file", disable=args.quiet or len(pairs) < 2,
+               file=sys.stderr)
+    for speech, motion, (bvh, mp4) in zip(args.speech, motions, pairs):
+        write_bvh(bvh, motion)
+        print(f"{bvh}  ({motion.n_frames} frames, {motion.duration_s:.2f} s at {motion.fps:g} fps)")
+        if mp4 is not None:
+            render_video([motion], mp4, audio=speech, progress=not args.quiet and len(pairs) == 1)
+            print(mp4)
+        bar.update(1)
+    bar.close()
+    return 0

@@ -1,0 +1,242 @@
+"""Speech -> full-skeleton arm gestures with a trained :class:`~gesturegen.models.GestureModel`.
+
+The pipeline (DESIGN.md "Generation", Chiu & Marsella section 3.4):
+
+1. prosody of the new speech with the model's own Praat settings, one value per model frame
+   (``round(duration * fps)`` frames);
+2. the label vector per frame: pitch' and intensity' windows of ±w frames, then the four
+   correlation parameters — sampled from the training corpus (the paper's "pseudo-random"
+   values) or set by the user, the knob for how closely motion follows prosody;
+3. the stack generates normalised arm frames frame by frame from a seed pose
+   (:meth:`HFCRBM.generate`), which are de-normalised to Euler degrees;
+4. the paper's wrist-acceleration smoothing (section 3.5, :mod:`.smoothing`);
+5. the arm channels are merged into the full training skeleton, every other channel from the
+   model's neutral pose, giving a :class:`~gesturegen.motion.types.Motion` ready for BVH.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from ..audio.prosody import ProsodyConfig, extract_prosody
+from ..data.corpus import N_CORRELATIONS
+from ..data.labels import prosody_windows
+from ..errors import ConfigError, GestureGenError, ModelError
+from ..motion.types import Motion
+from .smoothing import smooth_motion, wrist_position_fn
+
+# Sampled correlation parameters are drawn as contiguous stretches of the training frames'
+# values, so they keep the smoothness real ones have (each is a ±1/6 s windowed Pearson r);
+# frames drawn one by one would turn the labels into noise.
+CORRELATION_BLOCK_S = 2.0
+
+
+def merge_arms(arms: np.ndarray, *, channel_index: np.ndarray, neutral_pose: np.ndarray) -> np.ndarray:
+    """Full-skeleton channel values: the neutral pose everywhere, the arm channels from ``arms``.
+
+    Parameters
+    ----------
+    arms : np.ndarray [shape=(n, C)], degrees
+    channel_index : np.ndarray [shape=(C,), int]
+        Column of each arm channel in the full skeleton.
+    neutral_pose : np.ndarray [shape=(n_channels,)]
+
+    Returns
+    -------
+    np.ndarray [shape=(n, n_channels), float64]
+    """
+    arms = np.asarray(arms, dtype=np.float64)
+    full = np.repeat(np.asarray(neutral_pose, dtype=np.float64)[None, :], arms.shape[0], axis=0)
+    full[:, np.asarray(channel_index, dtype=int)] = arms
+    return full
+
+
+def correlation_track(model, n_frames: int, correlation, rng: np.random.Generator) -> np.ndarray:
+    """The four correlation parameters for every frame [shape=(n_frames, 4), float64].
+
+    Parameters
+    ----------
+    correlation : "sample", float, or array-like
+        ``"sample"``: contiguous stretches (``CORRELATION_BLOCK_S`` long) of the training
+        frames' values, drawn with ``rng``; a number in [-1, 1]: that value for all four
+        parameters; shape (4,): one constant per parameter (pitch–speed, pitch–accel,
+        intensity–speed, intensity–accel); shape (n_frames, 4) or (n_frames,): a curve.
+    """
+    if isinstance(correlation, str):
+        if correlation != "sample":
+            raise ConfigError("correlation", f"expected 'sample', a number in [-1, 1] or an array, got {correlation!r}")
+        pool = np.asarray(model.correlations, dtype=np.float64)
+        if pool.shape[0] == 0:
+            raise ModelError(None, "the model holds no training correlation values to sample; "
+                                   "pass a correlation value instead")
+        block = max(1, min(pool.shape[0], int(round(CORRELATION_BLOCK_S * model.fps))))
+        out = np.empty((n_frames, N_CORRELATIONS))
+        for start in range(0, n_frames, block):
+            k = min(block, n_frames - start)
+            src = int(rng.integers(0, pool.shape[0] - k + 1))
+            out[start:start + k] = pool[src:src + k]
+        return out
+    c = np.asarray(correlation, dtype=np.float64)
+    if c.ndim == 0:
+        c = np.full((n_frames, N_CORRELATIONS), float(c))
+    elif c.shape == (N_CORRELATIONS,):
+        c = np.broadcast_to(c, (n_frames, N_CORRELATIONS)).copy()
+    elif c.shape == (n_frames,):
+        c = np.repeat(c[:, None], N_CORRELATIONS, axis=1)
+    elif c.shape != (n_frames, N_CORRELATIONS):
+        raise ConfigError("correlation", f"a correlation curve must have shape ({n_frames}, 4) or "
+                                         f"({n_frames},) for this speech, got {c.shape}")
+    if not np.all(np.isfinite(c)) or np.any(np.abs(c) > 1):
+        raise ConfigError("correlation", "correlation values must be finite and within [-1, 1]")
+    return c
+
+
+def speech_labels(model, audio, *, sr: int | None = None, correlation="sample",
+                  rng: np.random.Generator, n_frames: int | None = None) -> np.ndarray:
+    """The FCRBM label vector of every model frame of ``audio`` [shape=(T, L), float64]."""
+    prosody_cfg = ProsodyConfig.from_dict(model.corpus_config.get("prosody", {}))
+    pros = extract_prosody(audio, sr=sr, fps=model.fps, config=prosody_cfg, n_frames=n_frames)
+    windows = prosody_windows(pros.pitch, pros.intensity, window=model.label_window)
+    corr = correlation_track(model, pros.n_frames, correlation, rng)
+    labels = np.concatenate([windows, corr], axis=1)
+    if labels.shape[1] != model.n_labels:
+        raise ModelError(None, f"speech gives {labels.shape[1]} label columns, the model expects {model.n_labels}")
+    return labels
+
+
+def seed_frames(model, initial_pose=None) -> np.ndarray:
+    """Normalised seed frames [shape=(S, C)] for generation.
+
+    ``initial_pose`` None: the model's neutral pose (one frame, repeated as history).
+    A BVH path or a :class:`Motion` of the same skeleton: its first ``model.order`` frames
+    (resampled to the model frame rate), arm channels matched by name.
+    """
+    if initial_pose is None:
+        arms = model.neutral_pose[model.channel_index][None, :]
+        return model.normalise(arms)
+    source = initial_pose if isinstance(initial_pose, Motion) else None
+    path = None if source is not None else os.fspath(initial_pose)
+    if source is None:
+        from ..motion.bvh import read_bvh
+
+        source = read_bvh(path)
+    names = source.skeleton.channel_names
+    missing = [c for c in model.channel_names if c not in names]
+    if missing:
+        raise ModelError(path or "initial_pose",
+                         f"the initial pose lacks the model's arm channels {', '.join(missing[:4])}"
+                         f"{' …' if len(missing) > 4 else ''}; use a pose of the training skeleton")
+    if abs(source.fps - model.fps) > 1e-6 * model.fps:
+        from ..data.resample import resample_motion
+
+        source = resample_motion(source, fps=model.fps)
+    cols = [names.index(c) for c in model.channel_names]
+    arms = source.values[: model.order, cols]
+    # bring each channel to the training range's turn (BVH angles are only defined mod 360)
+    arms = arms + 360.0 * np.round((model.mean - arms[:1]) / 360.0)
+    return model.normalise(arms)
+
+
+@dataclass(frozen=True)
+class _Prepared:
+    labels: np.ndarray
+    seed: np.ndarray
+    rng: np.random.Generator
+
+
+def _prepare(model, audio, *, sr, seed, correlation, initial_pose) -> _Prepared:
+    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    label_rng, chain_rng = rng.spawn(2)
+    labels = speech_labels(model, audio, sr=sr, correlation=correlation, rng=label_rng)
+    return _Prepared(labels, seed_frames(model, initial_pose), chain_rng)
+
+
+def _finish(model, z: np.ndarray, *, smooth: bool) -> Motion:
+    arms = model.denormalise(z)
+    if smooth and arms.shape[0] >= 3:
+        wrist_fn = wrist_position_fn(model.skeleton, model.channel_index, model.neutral_pose, model.wrist_joints)
+        arms = smooth_motion(arms, wrist_fn, fps=model.fps, threshold=model.max_wrist_accel)
+    values = merge_arms(arms, channel_index=model.channel_index, neutral_pose=model.neutral_pose)
+    return Motion(model.skeleton, values, 1.0 / model.fps)
+
+
+def _check_steps(gibbs_steps) -> int:
+    k = int(gibbs_steps)
+    if k < 1 or k != gibbs_steps:
+        raise ConfigError("gibbs_steps", f"must be a positive whole number, got {gibbs_steps!r}")
+    return k
+
+
+def generate(model, audio, *, sr: int | None = None, seed=None, correlation="sample",
+             initial_pose=None, gibbs_steps: int = 30, smooth: bool = True) -> Motion:
+    """Generate arm gestures for speech.
+
+    Parameters
+    ----------
+    model : GestureModel
+    audio : str or os.PathLike or np.ndarray [shape=(n,)]
+        A sound file, or mono samples with ``sr``.
+    sr : int, optional
+        Sample rate (Hz) of an ``audio`` array.
+    seed : int or numpy.random.Generator or None
+        The same seed reproduces the motion exactly; None draws fresh entropy.
+    correlation : "sample" or float in [-1, 1] or array
+        See :func:`correlation_track`.
+    initial_pose : str or os.PathLike or Motion, optional
+        Seed pose (first ``model.order`` frames); the neutral pose when None.
+    gibbs_steps : int
+        Top-layer Gibbs steps per frame (DESIGN.md default 30).
+    smooth : bool
+        Apply the paper's section 3.5 smoothing.
+
+    Returns
+    -------
+    Motion
+        The model's full skeleton at the model frame rate, ``round(duration * fps)`` frames.
+    """
+    k = _check_steps(gibbs_steps)
+    p = _prepare(model, audio, sr=sr, seed=seed, correlation=correlation, initial_pose=initial_pose)
+    z = model.generate_normalised(p.seed, p.labels, gibbs_steps=k, rng=p.rng)
+    return _finish(model, z, smooth=smooth)
+
+
+def generate_many(model, audios: Sequence, *, sr: int | None = None, seeds: Sequence | None = None,
+                  correlation="sample", initial_pose=None, gibbs_steps: int = 30,
+                  smooth: bool = True, batch: bool = True) -> list[Motion]:
+    """Generate for several utterances, their Gibbs chains batched into matrix-matrix products.
+
+    Each utterance ``i`` uses ``seeds[i]`` (default ``i``) exactly as :func:`generate` would:
+    the output equals one :func:`generate` call per utterance up to floating-point rounding of
+    the batched products. Utterances of different lengths are padded (by repeating the last
+    label frame) to the longest and cut back afterwards; a chain never looks ahead, so the
+    padding does not change the frames kept.
+    """
+    k = _check_steps(gibbs_steps)
+    audios = list(audios)
+    seeds = list(range(len(audios))) if seeds is None else list(seeds)
+    if len(seeds) != len(audios):
+        raise ConfigError("seeds", f"{len(seeds)} seeds for {len(audios)} utterances")
+    prepared = []
+    for a, s in zip(audios, seeds):
+        try:
+            prepared.append(_prepare(model, a, sr=sr, seed=s, correlation=correlation,
+                                     initial_pose=initial_pose))
+        except GestureGenError as exc:
+            if exc.path is None and isinstance(a, (str, Path)):
+                raise type(exc)(a, exc.message) from None
+            raise
+    if not batch or len(prepared) == 1:
+        return [_finish(model, model.generate_normalised(p.seed, p.labels, gibbs_steps=k, rng=p.rng),
+                        smooth=smooth) for p in prepared]
+    T = max(p.labels.shape[0] for p in prepared)
+    labels = np.stack([np.concatenate([p.labels, np.repeat(p.labels[-1:], T - p.labels.shape[0], 0)])
+                       for p in prepared])
+    S = max(p.seed.shape[0] for p in prepared)
+    seed = np.stack([np.concatenate([np.repeat(p.seed[:1], S - p.seed.shape[0], 0), p.seed]) for p in prepared])
+    z = model.generate_normalised(seed, labels, gibbs_steps=k, rng=[p.rng for p in prepared])
+    return [_finish(model, z[i, : p.labels.shape[0]], smooth=smooth) for i, p in enumerate(prepared)]

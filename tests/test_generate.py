@@ -1,0 +1,223 @@
+"""Generation end to end on a model trained here: speech -> labels -> stack -> smoothing -> full
+skeleton -> BVH (and MP4), its knobs, reproducibility, batching and the CLI."""
+
+from __future__ import annotations
+
+import subprocess
+
+import imageio_ffmpeg
+import numpy as np
+import pytest
+import soundfile as sf
+
+from _models_synthetic import tiny_config
+from _synthetic_pairs import GESTURES, SR, _tone_bursts, _write_pair
+from gesturegen.cli import main
+from gesturegen.data.prepare import prepare
+from gesturegen.errors import ConfigError, ModelError
+from gesturegen.generation import (correlation_track, generate, generate_many, seed_frames,
+                                   speech_labels, wrist_acceleration, wrist_position_fn)
+from gesturegen.models import GestureModel, train
+from gesturegen.motion.bvh import read_bvh, write_bvh
+
+
+@pytest.fixture(scope="module")
+def model_dir(tmp_path_factory):
+    """A tiny model trained on two synthetic recordings (tone bursts while the arms are up)."""
+    root = tmp_path_factory.mktemp("gen")
+    _write_pair(root / "data", "take1", seed=1)
+    _write_pair(root / "data", "take2", seed=2)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        corpus = prepare(root / "data", root / "corpus", progress=False)
+    cfg = tiny_config(crbm__epochs=200, fcrbm__epochs=150, crbm__learning_rate=1e-2,
+                      crbm__learning_rate_ar=1e-3, fcrbm__learning_rate=1e-2)
+    model = train(corpus, cfg, seed=0, progress=False)
+    model.save(root / "model")
+    return root / "model"
+
+
+@pytest.fixture(scope="module")
+def model(model_dir):
+    return GestureModel.load(model_dir)
+
+
+@pytest.fixture(scope="module")
+def speech(tmp_path_factory):
+    path = tmp_path_factory.mktemp("speech") / "speech.wav"
+    sf.write(path, _tone_bursts([(0.5, 2.0), (3.0, 5.5)], duration_s=6.1, f0_hz=180.0), SR)
+    return path
+
+
+def test_output_is_the_full_skeleton_for_the_whole_speech(model, speech):
+    motion = generate(model, speech, seed=0)
+    assert motion.skeleton.names == model.skeleton.names
+    assert motion.n_frames == round(6.1 * model.fps)
+    assert motion.frame_time == pytest.approx(1.0 / model.fps)
+    arm = np.zeros(model.skeleton.n_channels, bool)
+    arm[model.channel_index] = True
+    # everything but the arms is the neutral pose; the arms move and stay finite
+    np.testing.assert_array_equal(motion.values[:, ~arm], np.broadcast_to(model.neutral_pose[~arm],
+                                                                          (motion.n_frames, int((~arm).sum()))))
+    arms = motion.values[:, arm]
+    assert np.all(np.isfinite(arms))
+    assert np.ptp(arms, axis=0).max() > 5.0          # degrees: the arms gesture
+
+
+def test_same_seed_reproduces_and_other_seeds_differ(model, speech):
+    a = generate(model, speech, seed=7).values
+    b = generate(model, speech, seed=7).values
+    c = generate(model, speech, seed=8).values
+    np.testing.assert_array_equal(a, b)
+    assert np.abs(a - c).max() > 1e-3
+
+
+def test_samples_and_arrays_give_the_same_motion(model, speech):
+    samples, sr = sf.read(speech, dtype="float32")
+    np.testing.assert_array_equal(generate(model, speech, seed=3).values,
+                                  generate(model, samples, sr=sr, seed=3).values)
+
+
+def test_labels_follow_the_speech_and_the_correlation_knob(model, speech):
+    rng = np.random.default_rng(0)
+    labels = speech_labels(model, speech, correlation=0.8, rng=rng)
+    assert labels.shape == (round(6.1 * model.fps), model.n_labels)
+    np.testing.assert_array_equal(labels[:, -4:], 0.8)
+    w = model.label_window
+    intensity_now = labels[:, 3 * w + 1]                    # intensity' at t (centre of its window)
+    t = np.arange(labels.shape[0]) / model.fps
+    loud = (t > 3.5) & (t < 5.0)
+    quiet = (t > 2.3) & (t < 2.7)
+    assert intensity_now[loud].mean() > intensity_now[quiet].mean() + 0.1
+
+
+def test_sampled_correlations_are_stretches_of_training_values(model):
+    track = correlation_track(model, 200, "sample", np.random.default_rng(1))
+    pool = model.correlations.astype(np.float64)
+    # every sampled row is a training row, and consecutive rows come from consecutive frames
+    idx = [int(np.flatnonzero(np.all(pool == row, axis=1))[0]) for row in track[:20]]
+    assert np.all(np.diff(idx) == 1)
+    assert np.all(np.abs(track) <= 1)
+
+
+@pytest.mark.parametrize("bad", ["often", 1.5, np.zeros((3, 4)), np.full(4, np.nan)])
+def test_bad_correlation_values_are_refused(model, bad):
+    with pytest.raises(ConfigError, match="correlation"):
+        correlation_track(model, 10, bad, np.random.default_rng(0))
+
+
+def test_correlation_curves_and_constants(model):
+    rng = np.random.default_rng(0)
+    per_param = correlation_track(model, 5, [0.1, 0.2, 0.3, 0.4], rng)
+    np.testing.assert_array_equal(per_param, np.tile([0.1, 0.2, 0.3, 0.4], (5, 1)))
+    curve = np.linspace(-1, 1, 5)
+    np.testing.assert_array_equal(correlation_track(model, 5, curve, rng)[:, 2], curve)
+
+
+def test_correlation_changes_the_motion(model, speech):
+    hi = generate(model, speech, seed=0, correlation=0.9).values
+    lo = generate(model, speech, seed=0, correlation=-0.9).values
+    assert np.abs(hi - lo).max() > 1e-3
+
+
+def test_smoothing_lowers_wrist_acceleration(model, speech):
+    raw = generate(model, speech, seed=0, smooth=False)
+    smooth = generate(model, speech, seed=0, smooth=True)
+    fn = wrist_position_fn(model.skeleton, model.channel_index, model.neutral_pose, model.wrist_joints)
+    acc_raw = wrist_acceleration(fn(raw.values[:, model.channel_index]), fps=model.fps)
+    acc_smooth = wrist_acceleration(fn(smooth.values[:, model.channel_index]), fps=model.fps)
+    assert acc_smooth.max() <= acc_raw.max()
+    assert np.mean(acc_smooth) < np.mean(acc_raw)
+
+
+def test_batched_chains_match_one_by_one(model, speech, tmp_path):
+    short = tmp_path / "short.wav"
+    sf.write(short, _tone_bursts([(0.2, 1.5)], duration_s=2.0), SR)
+    batched = generate_many(model, [speech, short], seeds=[4, 5])
+    single = [generate(model, speech, seed=4), generate(model, short, seed=5)]
+    for b, s in zip(batched, single):
+        assert b.n_frames == s.n_frames
+        # float32 products in another order: equal up to rounding, which may flip a rare sample
+        close = np.isclose(b.values, s.values, atol=1e-2).all(axis=1)
+        assert close[: s.n_frames // 2].all()
+
+
+def test_initial_pose_seeds_the_motion(model, model_dir, speech, tmp_path):
+    pose = generate(model, speech, seed=0)
+    lifted = pose.values.copy()
+    lifted[:, model.channel_index] += 15.0
+    pose_path = tmp_path / "pose.bvh"
+    write_bvh(pose_path, pose.with_values(lifted))
+    z = seed_frames(model, pose_path)
+    assert z.shape == (model.order, len(model.channel_index))
+    np.testing.assert_allclose(model.denormalise(z), lifted[: model.order, model.channel_index], atol=1e-6)
+    seeded = generate(model, speech, seed=0, initial_pose=pose_path, smooth=False)
+    neutral = generate(model, speech, seed=0, smooth=False)
+    assert np.abs(seeded.values[0] - neutral.values[0]).max() > 1.0
+
+
+def test_initial_pose_of_another_skeleton_is_refused(model, fixture_bvh):
+    with pytest.raises(ModelError, match="arm channels"):
+        seed_frames(model, fixture_bvh)
+
+
+def _probe(path) -> str:
+    proc = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", str(path)],
+                          capture_output=True, text=True)
+    return proc.stderr
+
+
+def test_cli_writes_bvh_and_video(model_dir, speech, tmp_path, capsys):
+    out = tmp_path / "out.bvh"
+    assert main(["generate", str(speech), "-o", str(out), "--model", str(model_dir), "--video",
+                 "--seed", "2", "--quiet"]) == 0
+    motion = read_bvh(out)
+    assert motion.n_frames == round(6.1 * 30)
+    info = _probe(tmp_path / "out.mp4")
+    assert "Video: h264" in info and "Audio: aac" in info
+    frames = sum(1 for _ in imageio_ffmpeg.read_frames(str(tmp_path / "out.mp4"))) - 1
+    assert frames == motion.n_frames
+
+
+def test_cli_many_inputs_go_to_a_folder(model_dir, speech, tmp_path):
+    other = tmp_path / "other.wav"
+    sf.write(other, _tone_bursts(GESTURES[:1], duration_s=3.0), SR)
+    out = tmp_path / "many"
+    assert main(["generate", str(speech), str(other), "-o", str(out), "--model", str(model_dir),
+                 "--quiet"]) == 0
+    assert read_bvh(out / "speech.bvh").n_frames == round(6.1 * 30)
+    assert read_bvh(out / "other.bvh").n_frames == 90
+
+
+@pytest.mark.parametrize("case", ["missing_model", "not_bvh", "text_wav", "bad_correlation"])
+def test_cli_errors_are_one_line_and_leave_outputs_alone(model_dir, speech, tmp_path, capsys, case):
+    out = tmp_path / "keep.bvh"
+    out.write_text("existing")
+    args = ["generate", str(speech), "-o", str(out), "--model", str(model_dir)]
+    if case == "missing_model":
+        args[args.index("--model") + 1] = str(tmp_path / "nope")
+    elif case == "not_bvh":
+        args[args.index("-o") + 1] = str(tmp_path / "x.txt")
+    elif case == "text_wav":
+        fake = tmp_path / "fake.wav"
+        fake.write_text("not audio")
+        args[1] = str(fake)
+    elif case == "bad_correlation":
+        args += ["--correlation", "2"]
+    with pytest.raises(SystemExit) if case == "bad_correlation" else _nothing():
+        code = main(args)
+        assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ")
+    assert out.read_text() == "existing"
+    assert not (tmp_path / "x.txt").exists()
+
+
+class _nothing:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
