@@ -2,9 +2,18 @@
 
 Prosody (pitch, intensity via Praat) drives a hierarchical factored conditional RBM
 (Chiu & Marsella, "How to train your avatar") that generates arm motion frame by frame.
+
+Every command line tool is also a function here::
+
+    import gesturegen as gg
+    model = gg.GestureModel.load(gg.default_model_path())
+    motion = model.generate("speech.wav", seed=0)
+    gg.write_bvh("speech.bvh", motion)
 """
 
 from __future__ import annotations
+
+import importlib
 
 __version__ = "0.1.0"
 
@@ -12,5 +21,38 @@ from .errors import (AudioError, BVHError, ConfigError, CorpusError, GestureGenE
                      ModelError, StudyError)
 from .motion.types import Motion, Skeleton
 
+# public name -> module that defines it (imported on first use, so `import gesturegen` stays light)
+_LAZY = {
+    "read_bvh": "gesturegen.motion.bvh",
+    "write_bvh": "gesturegen.motion.bvh",
+    "load_audio": "gesturegen.audio.load",
+    "extract_prosody": "gesturegen.audio.prosody",
+    "Prosody": "gesturegen.audio.prosody",
+    "ProsodyConfig": "gesturegen.audio.prosody",
+    "Corpus": "gesturegen.data.corpus",
+    "prepare": "gesturegen.data.prepare",
+    "GestureModel": "gesturegen.models",
+    "TrainConfig": "gesturegen.models",
+    "train": "gesturegen.models",
+    "generate": "gesturegen.generation",
+    "generate_many": "gesturegen.generation",
+    "smooth_motion": "gesturegen.generation",
+    "render_video": "gesturegen.render.video",
+    "evaluate": "gesturegen.evaluation.evaluate",
+    "default_model_path": "gesturegen.defaults",
+}
+
 __all__ = ["__version__", "GestureGenError", "BVHError", "AudioError", "CorpusError",
-           "ModelError", "ConfigError", "StudyError", "Motion", "Skeleton"]
+           "ModelError", "ConfigError", "StudyError", "Motion", "Skeleton", *_LAZY]
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'gesturegen' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(__all__)

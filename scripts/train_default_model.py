@@ -1,0 +1,66 @@
+"""Train the shipped default model from the ZEGGS pair and measure it on the held-out 20 s.
+
+    .venv/bin/python scripts/train_default_model.py [--data ../shared/data/zeggs] [--config scripts/default_model.toml]
+                                                    [--out src/gesturegen/assets/default_model] [--seed 0]
+
+Steps: ``prepare`` with the last 20 s of the recording held out (frames 1465–2064 at
+30 fps, DATA.md's split: never used for training, normalisation, thresholds or correlation
+samples), ``train`` with the settings of ``scripts/default_model.toml`` (the package defaults
+when that file is absent), then issue 8's quality table over three seeds on the held-out
+speech (``gesturegen.evaluation.quality``). The table is printed and stored in the model's
+``model.json`` (``training.holdout_quality``) so the shipped numbers travel with the weights.
+The model inherits the data's licence: ZEGGS, CC BY-NC-ND 4.0 — non-commercial use only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+HOLDOUT_S = 20.0   # DATA.md: the last 20.0 s are held out
+QUALITY_SEEDS = (0, 1, 2)
+
+
+def main(argv=None) -> int:
+    from gesturegen.data.prepare import prepare
+    from gesturegen.evaluation.quality import format_quality, holdout_quality
+    from gesturegen.models import load_config, train
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", type=Path, default=REPO.parent / "shared" / "data" / "zeggs")
+    ap.add_argument("--config", type=Path, default=REPO / "scripts" / "default_model.toml")
+    ap.add_argument("--out", type=Path, default=REPO / "src" / "gesturegen" / "assets" / "default_model")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE")
+    args = ap.parse_args(argv)
+
+    from gesturegen.models import parse_overrides
+
+    cfg = load_config(args.config if args.config.is_file() else None,
+                      overrides=parse_overrides(args.settings))
+    with tempfile.TemporaryDirectory() as tmp:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")     # the pose-only BVH beside the pair has no audio
+            corpus = prepare(args.data, Path(tmp) / "corpus", holdout_s=HOLDOUT_S, progress=False)
+        t0 = time.perf_counter()
+        model = train(corpus, cfg, seed=args.seed, progress=True)
+        seconds = time.perf_counter() - t0
+        print(f"trained in {seconds:.0f} s", file=sys.stderr)
+        quality = holdout_quality(corpus, model, seeds=QUALITY_SEEDS)
+    model.training["holdout_quality"] = quality
+    model.training["trained_by"] = "scripts/train_default_model.py"
+    model.training["data"] = "ZEGGS 067_Speech_2_x_1_0 (CC BY-NC-ND 4.0), frames 0-1464 at 30 fps"
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    model.save(args.out)
+    print(format_quality(quality))
+    print(f"model written to {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
