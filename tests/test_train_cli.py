@@ -1,0 +1,175 @@
+"""`gesturegen train`, the typed config, and bit-identical resume from checkpoints."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from _models_synthetic import TINY, sinusoid_corpus, tiny_config
+from gesturegen.cli import main
+from gesturegen.cli.train import checkpoint_path
+from gesturegen.errors import ConfigError, ModelError
+from gesturegen.models import CRBMConfig, GestureModel, TrainConfig, load_config, parse_overrides, train
+
+SETS = [f"{k}={v}" for k, v in TINY.items()] + ["crbm.epochs=4", "fcrbm.epochs=3"]
+
+
+@pytest.fixture(scope="module")
+def corpus():
+    return sinusoid_corpus(periods=(10.0,), n_segments=2, frames_per_segment=120)
+
+
+@pytest.fixture
+def corpus_dir(corpus, tmp_path):
+    return corpus.save(tmp_path / "corpus")
+
+
+def _args(*settings):
+    return [x for s in settings for x in ("--set", s)]
+
+
+def _params(model: GestureModel) -> dict:
+    out = {f"crbm_{k}": v for k, v in model.stack.crbm.params.items()}
+    out.update({f"fcrbm_{k}": v for k, v in model.stack.fcrbm.params.items()})
+    return out
+
+
+# ---------------------------------------------------------------------- config
+def test_defaults_are_the_design_values():
+    cfg = TrainConfig()
+    assert (cfg.crbm.n_hidden, cfg.crbm.order, cfg.crbm.cd_k) == (300, 6, 1)
+    assert (cfg.fcrbm.n_hidden, cfg.fcrbm.order, cfg.fcrbm.factors, cfg.fcrbm.features) == (300, 6, 200, 100)
+    assert cfg.crbm.learning_rate_ar < cfg.crbm.learning_rate
+
+
+def test_toml_and_overrides_resolve_with_types(tmp_path):
+    toml = tmp_path / "cfg.toml"
+    toml.write_text('dtype = "float64"\n[crbm]\nepochs = 7\nsparsity_cost = 0.05\n[fcrbm]\nfactors = 12\n')
+    cfg = load_config(toml, overrides=parse_overrides(["crbm.epochs=9", "fcrbm.learning_rate=0.002"]))
+    assert cfg.dtype == "float64" and cfg.crbm.epochs == 9 and cfg.crbm.sparsity_cost == 0.05
+    assert cfg.fcrbm.factors == 12 and cfg.fcrbm.learning_rate == 0.002
+    assert TrainConfig.from_dict(cfg.to_dict()) == cfg
+    assert isinstance(cfg.crbm, CRBMConfig)
+
+
+@pytest.mark.parametrize("settings, match", [
+    (["crbm.epoch=3"], "unknown setting 'crbm.epoch'"),
+    (["gpu=1"], "unknown setting 'gpu'"),
+    (["crbm.epochs=many"], "must be an int"),
+    (["crbm.epochs=2.5"], "must be an int"),
+    (["fcrbm.momentum=1.5"], r"momentum.*\[0, 1\)"),
+    (["dtype=float16"], "dtype"),
+    (["crbm.n_hidden=0"], ">= 1"),
+    (["noequals"], "key=value"),
+])
+def test_bad_settings_raise_config_error(settings, match):
+    with pytest.raises(ConfigError, match=match):
+        load_config(None, overrides=parse_overrides(settings))
+
+
+def test_bad_toml_raises_config_error(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[crbm\nepochs = 3")
+    with pytest.raises(ConfigError, match="TOML"):
+        load_config(bad)
+    bad.write_text("[crbm]\nlearning_rate = 'fast'\n")
+    with pytest.raises(ConfigError, match="learning_rate must be a float"):
+        load_config(bad)
+
+
+# ---------------------------------------------------------------------- the command
+def test_cli_trains_a_loadable_model_and_records_the_config(corpus_dir, tmp_path, capsys):
+    out = tmp_path / "model"
+    rc = main(["train", str(corpus_dir), "-o", str(out), "--seed", "3", "--quiet"] + _args(*SETS))
+    assert rc == 0, capsys.readouterr().err
+    model = GestureModel.load(out)
+    assert model.train_config["crbm"]["epochs"] == 4 and model.train_config["fcrbm"]["factors"] == 8
+    assert model.training["seed"] == 3 and len(model.training["fcrbm_recon_error"]) == 3
+    assert not checkpoint_path(out).exists()              # removed once the model is written
+
+
+def test_cli_reads_a_toml_config(corpus_dir, tmp_path, capsys):
+    toml = tmp_path / "cfg.toml"
+    toml.write_text("[crbm]\nepochs = 2\n[fcrbm]\nepochs = 1\n")
+    out = tmp_path / "model"
+    sets = [s for s in SETS if not s.split("=")[0].endswith("epochs")]
+    assert main(["train", str(corpus_dir), "-o", str(out), "--config", str(toml), "--quiet"] + _args(*sets)) == 0
+    assert GestureModel.load(out).train_config["crbm"]["epochs"] == 2
+
+
+@pytest.mark.parametrize("extra, match", [
+    (["--set", "crbm.bogus=1"], "unknown setting"),
+    (["--resume"], "no checkpoint"),
+])
+def test_cli_errors_are_one_line_and_write_nothing(corpus_dir, tmp_path, capsys, extra, match):
+    out = tmp_path / "model"
+    rc = main(["train", str(corpus_dir), "-o", str(out), "--quiet"] + _args(*SETS) + extra)
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err.startswith("error: ") and err.count("\n") == 1 and match in err
+    assert not out.exists()
+
+
+def test_cli_rejects_a_missing_corpus(tmp_path, capsys):
+    assert main(["train", str(tmp_path / "nope"), "-o", str(tmp_path / "m"), "--quiet"]) == 2
+    assert "not a corpus folder" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------- reproducibility
+def test_seeded_training_is_reproducible(corpus):
+    cfg = tiny_config(crbm__epochs=3, fcrbm__epochs=2)
+    a, b = train(corpus, cfg, seed=1, progress=False), train(corpus, cfg, seed=1, progress=False)
+    c = train(corpus, cfg, seed=2, progress=False)
+    for k, v in _params(a).items():
+        np.testing.assert_array_equal(v, _params(b)[k])
+    assert not np.array_equal(_params(a)["fcrbm_Wv"], _params(c)["fcrbm_Wv"])
+
+
+class _Stop(Exception):
+    pass
+
+
+@pytest.mark.parametrize("stop_layer, stop_epoch", [("crbm", 2), ("crbm", 4), ("fcrbm", 1)])
+def test_stopped_and_resumed_training_is_bit_identical(corpus, tmp_path, stop_layer, stop_epoch):
+    cfg = tiny_config(crbm__epochs=4, fcrbm__epochs=3, crbm__sparsity_cost=0.1, checkpoint_every=1)
+    whole = train(corpus, cfg, seed=5, progress=False)
+
+    def stop(layer, epoch, err):
+        if (layer, epoch) == (stop_layer, stop_epoch):
+            raise _Stop
+
+    ckpt = tmp_path / "ckpt"
+    with pytest.raises(_Stop):
+        train(corpus, cfg, seed=5, progress=False, checkpoint_dir=ckpt, on_epoch=stop)
+    resumed = train(corpus, cfg, seed=5, progress=False, checkpoint_dir=ckpt, resume=True)
+    for k, v in _params(whole).items():
+        np.testing.assert_array_equal(_params(resumed)[k], v, err_msg=k)
+    assert resumed.training["crbm_recon_error"] == whole.training["crbm_recon_error"]
+    assert resumed.training["fcrbm_recon_error"] == whole.training["fcrbm_recon_error"]
+
+
+def test_resume_refuses_a_checkpoint_of_other_settings(corpus, tmp_path):
+    cfg = tiny_config(crbm__epochs=2, fcrbm__epochs=1)
+    ckpt = tmp_path / "ckpt"
+    train(corpus, cfg, seed=0, progress=False, checkpoint_dir=ckpt)
+    with pytest.raises(ModelError, match="different config"):
+        train(corpus, cfg.replace({"crbm.epochs": 3}), seed=0, progress=False, checkpoint_dir=ckpt, resume=True)
+    with pytest.raises(ModelError, match="different seed"):
+        train(corpus, cfg, seed=1, progress=False, checkpoint_dir=ckpt, resume=True)
+
+
+def test_cli_resume_continues_an_interrupted_run(corpus_dir, corpus, tmp_path, capsys):
+    out = tmp_path / "model"
+    cfg = load_config(None, overrides=parse_overrides(SETS + ["checkpoint_every=1"]))
+
+    def stop(layer, epoch, err):
+        if layer == "fcrbm" and epoch == 1:
+            raise _Stop
+
+    with pytest.raises(_Stop):
+        train(corpus, cfg, seed=0, progress=False, checkpoint_dir=checkpoint_path(out), on_epoch=stop)
+    args = ["train", str(corpus_dir), "-o", str(out), "--quiet", "--resume"] + _args(*SETS, "checkpoint_every=1")
+    assert main(args) == 0, capsys.readouterr().err
+    whole = train(corpus, cfg, seed=0, progress=False)
+    for k, v in _params(GestureModel.load(out)).items():
+        np.testing.assert_array_equal(v, _params(whole)[k], err_msg=k)
