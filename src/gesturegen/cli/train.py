@@ -48,4 +48,8 @@ def run(args) -> int:
                                 checkpoint_dir=ckpt, resume=args.resume)
     model.save(out)
     shutil.rmtree(ckpt, ignore_errors=True)
+    t = model.training
+    errors = ", ".join(f"{name} {t[f'{name}_recon_error'][-1]:.4g}" for name in ("crbm", "fcrbm")
+                       if t[f"{name}_recon_error"])
+    print(f"model written to {out} ({t['seconds']:.0f} s; final reconstruction error {errors or 'n/a'})")
     return 0

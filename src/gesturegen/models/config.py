@@ -38,8 +38,10 @@ class CRBMConfig:
     cd_k: int = 1                  # Gibbs steps of contrastive divergence (CD-k)
     epochs: int = 1000             # passes over the training frames (prototype: 1000 worked best)
     batch_size: int = 100          # frames per mini-batch (Taylor's mocap code uses 100)
-    learning_rate: float = 1e-3    # step for W, B and the biases (per mini-batch mean gradient)
-    learning_rate_ar: float = 1e-4  # smaller step for the autoregressive weights A
+    learning_rate: float = 1e-2    # step for W, B and the biases (per mini-batch mean gradient)
+    learning_rate_ar: float = 1e-4  # much smaller step for A, so the hidden units, not the linear
+    #                                 autoregression alone, explain the motion (measured: at 1e-3 the
+    #                                 hidden units stay near 0.5 and the top layer has nothing to model)
     momentum: float = 0.9          # momentum of all parameter updates
     weight_decay: float = 2e-4     # L2 on W, A, B only (never on biases), Hinton's guide §9
     init_std: float = 0.01         # std of the initial weights, Hinton's guide §8
@@ -59,7 +61,7 @@ class FCRBMConfig:
     cd_k: int = 1                  # Gibbs steps of contrastive divergence
     epochs: int = 900              # passes over the training frames (prototype: 900 worked best)
     batch_size: int = 100          # frames per mini-batch
-    learning_rate: float = 1e-3    # step for every parameter (per mini-batch mean gradient)
+    learning_rate: float = 1e-3    # step for every parameter (1e-2 diverges on ZEGGS: three-way products)
     momentum: float = 0.9          # momentum of all parameter updates
     weight_decay: float = 2e-4     # L2 on weight matrices only (never on biases)
     init_std: float = 0.01         # std of the initial factor weights; label gains start ~N(0, 1)

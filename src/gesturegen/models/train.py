@@ -123,6 +123,12 @@ def _fcrbm_epoch(layer: _Layer, v, past, y, cfg, rng) -> float:
     return err / N
 
 
+def _check_finite(err: float, layer: str, epoch: int) -> None:
+    if not np.isfinite(err):
+        raise ModelError(None, f"training diverged in the {layer} at epoch {epoch} (non-finite "
+                               f"reconstruction error); lower {layer}.learning_rate")
+
+
 # ---------------------------------------------------------------------- checkpoints
 def _save_checkpoint(path: Path, *, phase: str, crbm: _Layer, fcrbm: _Layer | None, rng, meta: dict) -> None:
     arrays = {f"crbm_{k}": v for k, v in crbm.model.params.items()}
@@ -237,6 +243,7 @@ def train(corpus, config: TrainConfig | None = None, *, seed: int = 0, progress:
                   disable=not progress, unit="epoch", dynamic_ncols=True) as bar:
             while crbm_l.epoch < ccfg.epochs:
                 err = _crbm_epoch(crbm_l, v_b, past_b, ccfg, rng)
+                _check_finite(err, "crbm", crbm_l.epoch + 1)
                 crbm_l.epoch += 1
                 crbm_l.errors.append(err)
                 bar.update(1)
@@ -267,6 +274,7 @@ def train(corpus, config: TrainConfig | None = None, *, seed: int = 0, progress:
               disable=not progress, unit="epoch", dynamic_ncols=True) as bar:
         while fcrbm_l.epoch < fcfg.epochs:
             err = _fcrbm_epoch(fcrbm_l, v_t, past_t, y_t, fcfg, rng)
+            _check_finite(err, "fcrbm", fcrbm_l.epoch + 1)
             fcrbm_l.epoch += 1
             fcrbm_l.errors.append(err)
             bar.update(1)
