@@ -16,8 +16,11 @@ biases, ``4 K V F`` for K Gibbs steps of the factored top layer (with ``V = H`` 
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from scipy.special import expit
+from threadpoolctl import ThreadpoolController
 
 CHUNK_FRAMES = 64   # frames whose label terms and random numbers are prepared at once
 
@@ -47,10 +50,25 @@ def _seed_state(stack, seed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return seed[:, m:], h.reshape(B, m, crbm.n_hidden)
 
 
-def run_chains(stack, seed: np.ndarray, labels: np.ndarray, *, gibbs_steps: int,
-               rngs: list[np.random.Generator], dtype: np.dtype, init_noise: float,
-               mean_field_last: bool) -> np.ndarray:
-    """Generate (B, T, C) normalised frames; see :meth:`HFCRBM.generate` for the meaning."""
+@functools.cache
+def _blas_controller() -> ThreadpoolController:
+    return ThreadpoolController()
+
+
+def run_chains(stack, seed: np.ndarray, labels: np.ndarray, **kwargs) -> np.ndarray:
+    """Generate (B, T, C) normalised frames; see :meth:`HFCRBM.generate` for the meaning.
+
+    BLAS runs single-threaded inside the loop: its products (B rows; at most m V x F = 1800 x
+    200 at the default sizes) are too small to split, and with B >= 4 OpenBLAS's threads made
+    8 batched chains 5-20x slower than one after the other on a busy 2-core machine.
+    """
+    with _blas_controller().limit(limits=1, user_api="blas"):
+        return _run_chains(stack, seed, labels, **kwargs)
+
+
+def _run_chains(stack, seed: np.ndarray, labels: np.ndarray, *, gibbs_steps: int,
+                rngs: list[np.random.Generator], dtype: np.dtype, init_noise: float,
+                mean_field_last: bool) -> np.ndarray:
     crbm, fcrbm = stack.crbm, stack.fcrbm
     B, T, L = labels.shape
     n, m, K = crbm.order, fcrbm.order, gibbs_steps
