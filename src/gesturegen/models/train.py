@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from .._atomic import atomic_dir
@@ -242,7 +243,10 @@ def train(corpus, config: TrainConfig | None = None, *, seed: int = 0, progress:
         with tqdm(total=ccfg.epochs, initial=crbm_l.epoch, desc="CRBM", file=sys.stderr,
                   disable=not progress, unit="epoch", dynamic_ncols=True) as bar:
             while crbm_l.epoch < ccfg.epochs:
-                err = _crbm_epoch(crbm_l, v_b, past_b, ccfg, rng)
+                # the CRBM's products are small: BLAS threads only contend (8x slower measured on
+                # a busy 2-core machine); the FCRBM's large past products keep the default
+                with threadpool_limits(limits=1, user_api="blas"):
+                    err = _crbm_epoch(crbm_l, v_b, past_b, ccfg, rng)
                 _check_finite(err, "crbm", crbm_l.epoch + 1)
                 crbm_l.epoch += 1
                 crbm_l.errors.append(err)
