@@ -289,13 +289,12 @@ def render_video(motions: list, out_path: str | os.PathLike, *, audio=None, sr: 
     frames = render_frames(positions, [m.skeleton.names for m, _ in loaded],
                            [m.skeleton.parents for m, _ in loaded], panel_size=(w, h),
                            titles=titles, line_width_px=line_width_px)
-    if progress:
-        from tqdm import tqdm
-
-        frames = tqdm(frames, total=n_frames, desc=f"render {out_path.name}", unit="frame")
-
     with tempfile.TemporaryDirectory(prefix="gesturegen-render-") as tmp_dir, \
             atomic_path(out_path) as tmp_out:
+        if progress:    # only once the output is known to be writable: no bar before an error line
+            from tqdm import tqdm
+
+            frames = tqdm(frames, total=n_frames, desc=f"render {out_path.name}", unit="frame")
         wav = None
         if samples is not None:
             import soundfile as sf
