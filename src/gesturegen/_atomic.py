@@ -60,11 +60,10 @@ def atomic_open(path: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator:
             yield f
 
 
-@contextlib.contextmanager
-def atomic_dir(path: str | os.PathLike, *, overwrite: bool = True) -> Iterator[Path]:
-    """Yield a temporary folder beside ``path``; it replaces ``path`` on success.
+def check_output_dir(path: str | os.PathLike, *, overwrite: bool = True) -> Path:
+    """Raise GestureGenError unless :func:`atomic_dir` could write ``path``; return its parent.
 
-    An existing folder at ``path`` is only replaced once the new one is complete.
+    Call it before long work whose result goes to ``path``, so a bad output fails at once.
     """
     path = Path(path)
     parent = path.parent if str(path.parent) else Path(".")
@@ -76,6 +75,17 @@ def atomic_dir(path: str | os.PathLike, *, overwrite: bool = True) -> Iterator[P
         raise GestureGenError(path, "cannot write: a file of that name exists (expected a folder)")
     if path.exists() and not overwrite:
         raise GestureGenError(path, "folder exists; choose another output folder")
+    return parent
+
+
+@contextlib.contextmanager
+def atomic_dir(path: str | os.PathLike, *, overwrite: bool = True) -> Iterator[Path]:
+    """Yield a temporary folder beside ``path``; it replaces ``path`` on success.
+
+    An existing folder at ``path`` is only replaced once the new one is complete.
+    """
+    path = Path(path)
+    parent = check_output_dir(path, overwrite=overwrite)
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".part", dir=parent))
     try:
         yield tmp

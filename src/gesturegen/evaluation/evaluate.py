@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._atomic import check_output_dir
 from ..errors import AudioError, BVHError, ConfigError, CorpusError, ModelError
 from ..motion.types import Motion
 from . import baselines as B
@@ -255,6 +256,8 @@ def evaluate(corpus, model=None, *, n_clips: int = N_CLIPS, clip_s: tuple[float,
         raise ConfigError("--clips", f"needs at least 2 clips for intervals and tests, got {n_clips}")
     if not corpus.holdout_segments():
         raise CorpusError("corpus", "has no held-out segments; prepare it with a hold-out (e.g. the last 20 s)")
+    if out_dir is not None:
+        check_output_dir(out_dir)       # fail now, not after generating every clip
     fps = float(corpus.fps)
     rng = np.random.default_rng(seed)
     stretches, notes = _stretches(corpus, model, seed=seed, gibbs_steps=gibbs_steps, progress=progress)
