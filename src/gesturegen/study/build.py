@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._atomic import atomic_dir
+from .._atomic import atomic_dir, check_output_dir
 from ..errors import StudyError
 from .store import CONDITIONS, POSITIONS, Clip, write_manifest
 
@@ -266,6 +266,7 @@ def build(corpus, model, out_dir: str | os.PathLike, *, n_clips: int = 14,
     out_dir = Path(out_dir)
     if out_dir.exists():
         raise StudyError(out_dir, "exists; choose a new study folder (an existing one may hold answers)")
+    check_output_dir(out_dir, overwrite=False)      # before generating and rendering every clip
     try:
         plans = plan_clips(corpus, model, n_clips=n_clips, clip_s=clip_s, seed=seed, progress=progress)
     except StudyError as exc:
