@@ -152,7 +152,8 @@ def test_initial_pose_seeds_the_motion(model, model_dir, speech, tmp_path):
     write_bvh(pose_path, pose.with_values(lifted))
     z = seed_frames(model, pose_path)
     assert z.shape == (model.order, len(model.channel_index))
-    np.testing.assert_allclose(model.denormalise(z), lifted[: model.order, model.channel_index], atol=1e-6)
+    features = model.codec.encode(lifted[: model.order, model.channel_index])
+    np.testing.assert_allclose(model.denormalise(z), features, atol=1e-9)
     seeded = generate(model, speech, seed=0, initial_pose=pose_path, smooth=False)
     neutral = generate(model, speech, seed=0, smooth=False)
     assert np.abs(seeded.values[0] - neutral.values[0]).max() > 1.0

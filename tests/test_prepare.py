@@ -13,6 +13,7 @@ from gesturegen.data.channels import arm_joints, rotation_channel_index, unwrap_
 from gesturegen.data.corpus import Corpus
 from gesturegen.data.prepare import PrepareWarning, build_corpus, find_pairs, prepare
 from gesturegen.errors import AudioError, BVHError, ConfigError, CorpusError
+from gesturegen.motion.bvh import read_bvh
 from gesturegen.motion.kinematics import forward_kinematics
 
 from _synthetic_pairs import (JOINTS, N_CHANNELS, SR, _bvh_text,
@@ -51,7 +52,7 @@ def test_synthetic_corpus_round_trip(data_dir, tmp_path):
 
 
 def test_segments_thresholds_and_channels(data_dir):
-    corpus = _quiet(build_corpus, data_dir)
+    corpus = _quiet(build_corpus, data_dir, representation="euler")
     cfg = corpus.config
     assert cfg["threshold_method"] == "otsu"
     assert 95 < cfg["threshold_cm"] < 160                   # between rest (90) and raised (~165)
@@ -90,8 +91,29 @@ def test_arm_channel_selection_and_unwrap():
     np.testing.assert_array_equal(unwrap_degrees(x, columns=np.array([1])), x)
 
 
-def test_corpus_channels_are_unwrapped(data_dir):
+def test_expmap_keeps_whole_joints_and_decodes_to_the_same_pose(data_dir):
     corpus = _quiet(build_corpus, data_dir)
+    assert corpus.config["representation"] == "expmap"
+    # all three channels of the 8 arm joints (RightHand still moves through its Xrotation)
+    assert len(corpus.channel_names) == 8 * 3 and corpus.config["dropped_channels"] == []
+    assert corpus.config["feature_names"][0] == "RightShoulder.expmap_x"
+    for s in corpus.train_segments():
+        # radians, continuous: LeftHand turns around 180 degrees (Zrotation 175 ± 12), where an
+        # exponential map would flip between r and r - 2π r/|r| if it were not kept continuous
+        assert np.max(np.abs(np.diff(s.motion, axis=0))) < 1.0       # a flip would jump ~2π
+    # decoded features put the wrists exactly where the recorded arm channels put them
+    source = read_bvh(data_dir / "take1.bvh").values[::2]               # 60 -> 30 fps
+    for s in corpus.train_segments():
+        rec = np.tile(corpus.neutral_pose, (s.n_frames, 1))
+        rec[:, corpus.channel_index] = source[s.start_frame:s.start_frame + s.n_frames, corpus.channel_index]
+        dec = rec.copy()
+        dec[:, corpus.channel_index] = corpus.arm_degrees(s.motion)
+        np.testing.assert_allclose(forward_kinematics(corpus.skeleton, dec)[1],
+                                   forward_kinematics(corpus.skeleton, rec)[1], atol=1e-8)
+
+
+def test_corpus_channels_are_unwrapped(data_dir):
+    corpus = _quiet(build_corpus, data_dir, representation="euler")
     c = corpus.channel_names.index("LeftHand.Zrotation")
     for s in corpus.segments:
         assert np.max(np.abs(np.diff(s.motion[:, c]))) < 20           # no 360 jumps
@@ -116,7 +138,7 @@ def test_max_wrist_acceleration_matches_forward_kinematics(data_dir):
     best = 0.0
     for s in corpus.train_segments():
         full = np.tile(corpus.neutral_pose, (s.n_frames, 1))  # non-arm channels are constant here
-        full[:, corpus.channel_index] = s.motion
+        full[:, corpus.channel_index] = corpus.arm_degrees(s.motion)
         pos = forward_kinematics(corpus.skeleton, full)[1]
         wr = pos[:, [corpus.skeleton.index(w) for w in corpus.wrist_joints]]
         acc = np.linalg.norm(np.diff(wr, 2, axis=0), axis=-1) * corpus.fps ** 2
@@ -140,7 +162,7 @@ def test_holdout_stays_out_of_statistics(tmp_path):
     np.testing.assert_allclose(corpus.mean, np.concatenate([s.motion for s in train]).mean(axis=0),
                                atol=1e-12)
     # nothing fitted on training frames sees the held-out stretch
-    assert np.abs(other.holdout_segments()[0].motion - hold[0].motion).max() > 30
+    assert np.abs(other.holdout_segments()[0].motion - hold[0].motion).max() > 0.5   # radians
     assert other.config["threshold_cm"] == corpus.config["threshold_cm"]
     assert other.max_wrist_accel == corpus.max_wrist_accel
     for name in ("mean", "std", "neutral_pose", "channel_index"):
@@ -239,7 +261,7 @@ def test_cli_prepare_prints_the_summary(data_dir, tmp_path, capsys):
     out = tmp_path / "corpus"
     assert main(["prepare", str(data_dir), "-o", str(out), "--holdout-s", "2"]) == 0
     text = capsys.readouterr().out
-    assert "take1" in text and "threshold" in text and "arm channels: 22 kept" in text
+    assert "take1" in text and "threshold" in text and "arm channels: 24 kept" in text
     assert Corpus.load(out).holdout_segments()[0].n_frames == 60
     assert main(["prepare", str(tmp_path / "nope"), "-o", str(out)]) == 2
     err = capsys.readouterr().err

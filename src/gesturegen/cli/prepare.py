@@ -42,6 +42,9 @@ def register(sub) -> None:
                    help="Praat pitch floor (default %(default)s)")
     p.add_argument("--pitch-ceiling-hz", type=float, default=ProsodyConfig.pitch_ceiling_hz,
                    help="Praat pitch ceiling (default %(default)s)")
+    p.add_argument("--representation", choices=("expmap", "euler"), default="expmap",
+                   help="what the model sees of the arms: one exponential map per joint (default; "
+                        "no gimbal lock or 360-degree wraps) or the BVH Euler channels")
     p.set_defaults(func=run)
 
 
@@ -62,7 +65,8 @@ def run(args: argparse.Namespace) -> int:
                          labels_path=args.labels, exclude_path=args.exclude,
                          arm_pattern=args.arm_joints, wrist_joints=wrists,
                          min_segment_s=args.min_segment_s, holdout_s=args.holdout_s,
-                         holdout_files=holdout_files, prosody=prosody)
+                         holdout_files=holdout_files, prosody=prosody,
+                         representation=args.representation)
     print(summary_table(corpus))
     print(f"corpus written to {args.output}")
     return 0

@@ -5,8 +5,11 @@ A corpus is a folder with ``corpus.json`` (everything that is not a big array) a
 
 Per segment (a run of gesture frames of one recording, or a held-out stretch):
 
-* ``motion``  (n, C) float64 — the kept arm channels, Euler degrees, unwrapped over time
-  (raw, not z-scored; ``Corpus.mean``/``Corpus.std`` normalise them);
+* ``motion``  (n, D) float64 — the model's arm features (raw, not z-scored;
+  ``Corpus.mean``/``Corpus.std`` normalise them): by ``config["representation"]`` either the
+  kept arm channels in Euler degrees, unwrapped over time (``"euler"``), or one exponential
+  map per arm joint (``"expmap"``), see :mod:`gesturegen.data.representation`;
+  :meth:`Corpus.arm_degrees` turns them into the arm channels ``channel_index`` in degrees;
 * ``labels``  (n, L) float32 — the FCRBM label vector per frame: pitch' window (2w+1),
   intensity' window (2w+1), then the 4 correlation parameters (see
   :mod:`gesturegen.data.labels`); ``labels[:, -4:]`` are the correlations;
@@ -86,6 +89,18 @@ class Corpus:
     def channel_names(self) -> list[str]:
         names = self.skeleton.channel_names
         return [names[i] for i in self.channel_index]
+
+    @property
+    def codec(self):
+        """The :class:`~gesturegen.data.representation.ArmCodec` of the arm features."""
+        from .representation import ArmCodec
+
+        return ArmCodec(self.config.get("representation", "euler"), self.skeleton, self.channel_index)
+
+    def arm_degrees(self, features: np.ndarray) -> np.ndarray:
+        """Arm features (n, D) -> the arm channels ``channel_index`` (n, C) in degrees, the first
+        frame nearest the neutral pose."""
+        return self.codec.decode(features, reference_deg=self.neutral_pose[self.channel_index])
 
     @property
     def n_labels(self) -> int:

@@ -13,8 +13,10 @@ The steps follow Chiu & Marsella, section 3 ("Data processing") and DESIGN.md:
    given), minus exclusion intervals; runs of at least ``min_segment_s`` are the training
    segments (:mod:`gesturegen.data.segments`);
 6. from the training-segment frames only: the neutral pose (per-channel median of the whole
-   skeleton), the arm channels that move (:mod:`gesturegen.data.channels`), their z-score
-   statistics, and the largest wrist acceleration (the smoothing threshold, paper 3.5);
+   skeleton), the arm channels that move (:mod:`gesturegen.data.channels`), the model's
+   arm features (:mod:`gesturegen.data.representation`: exponential maps by default, or
+   the Euler channels) and their z-score statistics, and the largest wrist acceleration
+   (the smoothing threshold, paper 3.5);
 7. per-frame label vectors (:mod:`gesturegen.data.labels`), computed over each recording's
    training part and hold-out part separately, so that no window reaches across the split.
 
@@ -44,6 +46,7 @@ from ..motion.types import Skeleton
 from .channels import (DEFAULT_ARM_PATTERN, DEFAULT_WRIST_JOINTS, ZERO_CHANNEL_ATOL, arm_joints,
                        nonzero_channels, rotation_channel_index, unwrap_degrees)
 from .corpus import Corpus, Recording, Segment
+from .representation import DEFAULT_REPRESENTATION, REPRESENTATIONS, ArmCodec
 from .labels import CORRELATION_NAMES, label_vectors, label_window, motion_signals
 from .resample import resample_motion
 from .segments import (Interval, best_separating_threshold, check_interval_files, interval_mask,
@@ -247,6 +250,7 @@ def build_corpus(data_dir: str | os.PathLike, *, fps: float = 30.0,
                  holdout_s: float = 0.0,
                  holdout_files: tuple[str, ...] = (),
                  prosody: ProsodyConfig | None = None,
+                 representation: str = DEFAULT_REPRESENTATION,
                  progress: bool | None = None) -> Corpus:
     """Prepare a corpus in memory (see the module docstring); :func:`prepare` also saves it.
 
@@ -276,6 +280,9 @@ def build_corpus(data_dir: str | os.PathLike, *, fps: float = 30.0,
         Recordings held out completely (stem or file name).
     prosody : ProsodyConfig, optional
         Praat settings.
+    representation : "expmap" or "euler"
+        What the model sees of the arms (:mod:`gesturegen.data.representation`): one
+        exponential map per arm joint (default), or the BVH Euler channels.
     progress : bool, optional
         tqdm bar on stderr; default: when there is more than one recording.
 
@@ -289,6 +296,8 @@ def build_corpus(data_dir: str | os.PathLike, *, fps: float = 30.0,
         Naming the file or option at fault.
     """
     _check_options(fps, threshold_cm, labels_path, min_segment_s, holdout_s)
+    if representation not in REPRESENTATIONS:
+        raise ConfigError("representation", f"must be one of {', '.join(REPRESENTATIONS)}, got {representation!r}")
     fps = float(fps)
     prosody = ProsodyConfig() if prosody is None else prosody
     wrist_joints = tuple(wrist_joints)
@@ -361,13 +370,20 @@ def build_corpus(data_dir: str | os.PathLike, *, fps: float = 30.0,
     neutral = np.median(train_values, axis=0)
     candidates = rotation_channel_index(skeleton, arm_joints(skeleton, pattern=arm_pattern))
     moving = nonzero_channels(train_values[:, candidates], atol=ZERO_CHANNEL_ATOL)
+    if representation == "expmap":
+        # a joint's rotation needs all three of its channels: drop only joints that never move
+        joint_of = np.array([skeleton.channel_names[i].rsplit(".", 1)[0] for i in candidates])
+        moving = np.array([moving[joint_of == j].any() for j in joint_of])
     channel_index = candidates[moving]
     if channel_index.size == 0:
         raise CorpusError(data_dir, f"the arm joints ({arm_pattern!r}) have no rotation channel that "
                                     "moves in the training frames")
     all_names = skeleton.channel_names
     dropped = [all_names[i] for i in candidates[~moving]]
-    arm = train_values[:, channel_index]
+    codec = ArmCodec(representation, skeleton, channel_index)
+    # features over each whole recording, so the exponential maps are continuous across parts
+    feats = [codec.encode(r.values[:, channel_index]) for r in loaded]
+    arm = np.concatenate([f[a:b] for f, sp in zip(feats, spans) for a, b in sp])
     mean = arm.mean(axis=0)
     std = np.maximum(arm.std(axis=0), STD_FLOOR)
     accels = []
@@ -382,19 +398,19 @@ def build_corpus(data_dir: str | os.PathLike, *, fps: float = 30.0,
     w = label_window(fps)
     segments: list[Segment] = []
     recordings: list[Recording] = []
-    for r, sp in zip(loaded, spans):
+    for r, sp, f in zip(loaded, spans, feats):
         for lo, hi, split in ((0, r.n_train, "train"), (r.n_train, r.n_frames, "holdout")):
             if hi <= lo:
                 continue
-            z = (r.values[lo:hi, channel_index] - mean) / std
+            z = (f[lo:hi] - mean) / std
             speed, acc = motion_signals(z, fps=fps)
             lab = label_vectors(r.pitch[lo:hi], r.intensity[lo:hi], speed, acc, window=w)
             if split == "holdout":
-                segments.append(Segment(r.pair.name, lo, r.values[lo:hi, channel_index].copy(), lab,
+                segments.append(Segment(r.pair.name, lo, f[lo:hi].copy(), lab,
                                         split="holdout", full_motion=r.values[lo:hi].copy()))
                 continue
             for a, b in sp:
-                segments.append(Segment(r.pair.name, int(a), r.values[a:b, channel_index].copy(),
+                segments.append(Segment(r.pair.name, int(a), f[a:b].copy(),
                                         lab[a:b].copy()))
         recordings.append(Recording(
             stem=r.pair.name, bvh_path=str(r.pair.bvh.resolve()), audio_path=str(r.pair.audio.resolve()),
@@ -407,6 +423,8 @@ def build_corpus(data_dir: str | os.PathLike, *, fps: float = 30.0,
         "fps": fps,
         "source_fps": {r.pair.name: float(r.src_fps) for r in loaded},
         "prosody": prosody.to_dict(),
+        "representation": representation,
+        "feature_names": codec.feature_names,
         "arm_pattern": arm_pattern,
         "arm_joints": arm_joints(skeleton, pattern=arm_pattern),
         "dropped_channels": dropped,
@@ -422,7 +440,7 @@ def build_corpus(data_dir: str | os.PathLike, *, fps: float = 30.0,
         "seconds_kept": n_kept / fps,
         "label_columns": {"pitch_window": 2 * w + 1, "intensity_window": 2 * w + 1,
                           "correlations": list(CORRELATION_NAMES)},
-        "motion_signals": "speed and acceleration magnitude of the z-scored arm channel vector "
+        "motion_signals": "speed and acceleration magnitude of the z-scored arm feature vector "
                           "(numpy.gradient, per second)",
         "max_wrist_accel_definition": "max over training-segment frames of |p[t+1] - 2 p[t] + p[t-1]| "
                                       "* fps^2 of both wrists' world positions, file units / s^2",

@@ -101,7 +101,7 @@ def _mismatch_source(corpus, recording, cache: dict) -> tuple[np.ndarray, list, 
             raise BVHError(recording.bvh_path, "skeleton differs from the corpus's")
         out = (motion.values[: recording.n_frames], holdout, f"source BVH {Path(recording.bvh_path).name}")
     except BVHError as exc:
-        train = [s.motion for s in corpus.train_segments() if s.recording == recording.stem]
+        train = [corpus.arm_degrees(s.motion) for s in corpus.train_segments() if s.recording == recording.stem]
         if not train:
             raise CorpusError(recording.bvh_path, f"cannot build the mismatched condition: {exc.message}, "
                                                   "and the recording has no training segments") from None
@@ -166,7 +166,9 @@ def _stretches(corpus, model, *, seed: int, gibbs_steps: int, progress: bool) ->
                   "original_arms": arms_on_body(np.asarray(seg.full_motion)[:, corpus.channel_index])}
         query = B.prosody_tracks(seg.labels, label_window=corpus.label_window)
         try:
-            values["segment_selection"] = arms_on_body(B.segment_selection(query, db_pros, db_mot, fps=fps))
+            # selected in the corpus's feature space (crossfades there), then back to degrees
+            chosen = B.segment_selection(query, db_pros, db_mot, fps=fps)
+            values["segment_selection"] = arms_on_body(corpus.arm_degrees(chosen))
         except ValueError as exc:
             notes.append(f"segment selection left out: {exc}")
         if model is not None:

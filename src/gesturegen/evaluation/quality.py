@@ -8,7 +8,9 @@ of the wrist-speed histogram to the original's), plus two checks of "lively but 
 
 * ``out_of_range_pct`` — share of generated arm values outside the training range of their
   channel, and ``max_excess_pct`` — the largest excursion beyond that range, in % of the
-  channel's range (the bar: at most 10 %);
+  channel's range (the bar: at most 10 %); channels are the model's arm features (Euler
+  channels or per-joint exponential maps, :mod:`gesturegen.data.representation`), where a
+  range is meaningful (an Euler angle is only defined up to whole turns);
 * ``max_accel_ratio`` — the largest wrist acceleration of the generated motion over the
   smoothing threshold (the training motion's largest, same measure:
   :func:`gesturegen.generation.smoothing.wrist_acceleration`); the bar: at most 1.
@@ -70,7 +72,7 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = 30, sm
             n = min(gen.n_frames, st["n_frames"])
             pos = M.wrist_positions(gen, corpus.wrist_joints)[:n]
             rows.append(_row(_clip_metrics(pos, st["positions"]["original"][:n], st["intensity_db"][:n], **kw)))
-            arms_all.append(gen.values[:n][:, cols])
+            arms_all.append(model.codec.encode(gen.values[:n][:, cols]))
             acc_max = max(acc_max, float(wrist_acceleration(pos, fps=fps).max()))
         arms = np.concatenate(arms_all)
         excess = np.maximum(lo - arms, arms - hi) / span                  # > 0 outside the range

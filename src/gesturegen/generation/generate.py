@@ -7,8 +7,9 @@ The pipeline (DESIGN.md "Generation", Chiu & Marsella section 3.4):
 2. the label vector per frame: pitch' and intensity' windows of ±w frames, then the four
    correlation parameters — sampled from the training corpus (the paper's "pseudo-random"
    values) or set by the user, the knob for how closely motion follows prosody;
-3. the stack generates normalised arm frames frame by frame from a seed pose
-   (:meth:`HFCRBM.generate`), which are de-normalised to Euler degrees;
+3. the stack generates normalised arm features frame by frame from a seed pose
+   (:meth:`HFCRBM.generate`), which are de-normalised and decoded to the arm joints' Euler
+   channels in degrees (:mod:`gesturegen.data.representation`);
 4. the paper's wrist-acceleration smoothing (section 3.5, :mod:`.smoothing`);
 5. the arm channels are merged into the full training skeleton, every other channel from the
    model's neutral pose, giving a :class:`~gesturegen.motion.types.Motion` ready for BVH.
@@ -116,9 +117,10 @@ def seed_frames(model, initial_pose=None) -> np.ndarray:
     A BVH path or a :class:`Motion` of the same skeleton: its first ``model.order`` frames
     (resampled to the model frame rate), arm channels matched by name.
     """
+    codec = model.codec
     if initial_pose is None:
         arms = model.neutral_pose[model.channel_index][None, :]
-        return model.normalise(arms)
+        return model.normalise(codec.encode(arms))
     source = initial_pose if isinstance(initial_pose, Motion) else None
     path = None if source is not None else os.fspath(initial_pose)
     if source is None:
@@ -137,9 +139,10 @@ def seed_frames(model, initial_pose=None) -> np.ndarray:
         source = resample_motion(source, fps=model.fps)
     cols = [names.index(c) for c in model.channel_names]
     arms = source.values[: model.order, cols]
-    # bring each channel to the training range's turn (BVH angles are only defined mod 360)
-    arms = arms + 360.0 * np.round((model.mean - arms[:1]) / 360.0)
-    return model.normalise(arms)
+    if codec.representation == "euler":
+        # bring each channel to the training range's turn (BVH angles are only defined mod 360)
+        arms = arms + 360.0 * np.round((model.mean - arms[:1]) / 360.0)
+    return model.normalise(codec.encode(arms))
 
 
 @dataclass(frozen=True)
@@ -157,7 +160,7 @@ def _prepare(model, audio, *, sr, seed, correlation, initial_pose) -> _Prepared:
 
 
 def _finish(model, z: np.ndarray, *, smooth: bool) -> Motion:
-    arms = model.denormalise(z)
+    arms = model.codec.decode(model.denormalise(z), reference_deg=model.neutral_pose[model.channel_index])
     if smooth and arms.shape[0] >= 3:
         wrist_fn = wrist_position_fn(model.skeleton, model.channel_index, model.neutral_pose, model.wrist_joints)
         arms = smooth_motion(arms, wrist_fn, fps=model.fps, threshold=model.max_wrist_accel)

@@ -124,6 +124,14 @@ class GestureModel:
         return [names[i] for i in self.channel_index]
 
     @property
+    def codec(self):
+        """Arm channels (degrees) <-> the features the stack models
+        (:class:`~gesturegen.data.representation.ArmCodec`; ``corpus_config["representation"]``)."""
+        from ..data.representation import ArmCodec
+
+        return ArmCodec(self.corpus_config.get("representation", "euler"), self.skeleton, self.channel_index)
+
+    @property
     def n_labels(self) -> int:
         return self.stack.n_labels
 
@@ -133,11 +141,11 @@ class GestureModel:
         return self.stack.context_frames
 
     def normalise(self, motion: np.ndarray) -> np.ndarray:
-        """Arm channels in degrees (..., C) -> z-scored."""
+        """Arm features (..., C) (see :attr:`codec`) -> z-scored."""
         return (np.asarray(motion, dtype=np.float64) - self.mean) / self.std
 
     def denormalise(self, z: np.ndarray) -> np.ndarray:
-        """z-scored (..., C) -> arm channels in degrees."""
+        """z-scored (..., C) -> arm features (see :attr:`codec`)."""
         return np.asarray(z, dtype=np.float64) * self.std + self.mean
 
     def generate_normalised(self, seed: np.ndarray, labels: np.ndarray, **kwargs) -> np.ndarray:

@@ -201,7 +201,7 @@ def plan_clips(corpus, model, *, n_clips: int = 14, clip_s: tuple[float, float] 
         mseg = corpus.segments[mi]
         arms = {"original": np.asarray(seg.full_motion)[off:off + n][:, ci],
                 "generated": generated[si][off:off + n],
-                "mismatched": np.asarray(mseg.motion)[moff:moff + n]}
+                "mismatched": corpus.arm_degrees(np.asarray(mseg.motion))[moff:moff + n]}
         t0, t1 = (seg.start_frame + off) / fps, (seg.start_frame + off + n) / fps
         plans.append(ClipPlan(
             id=f"clip{k + 1:02d}",

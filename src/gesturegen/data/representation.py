@@ -1,0 +1,170 @@
+"""What the model sees of the arms: the BVH Euler channels, or one exponential map per joint.
+
+DESIGN.md ("Rotation values") leaves the choice to measurement. Two representations:
+
+* ``"euler"`` — the arm joints' BVH rotation channels themselves (degrees, unwrapped over
+  time), all-zero channels dropped. One feature per channel.
+* ``"expmap"`` — each arm joint's local rotation as an exponential map (axis × angle,
+  radians; Grassia 1998), the representation of Taylor, Hinton & Roweis's CRBM motion code.
+  Three features per joint, in the order of the joint's channels in ``channel_index``
+  (all three rotation channels of every arm joint are kept). Exponential maps have no
+  gimbal lock and no 360° wraps: on the ZEGGS recording the wrists' Euler channels sit near
+  gimbal lock (``Yrotation`` reaches 90°) and their unwrapped ``Zrotation``/``Xrotation``
+  drift over 480° (std 167°), while every arm joint's exponential map stays under 145° with
+  no jump above 0.91 rad between frames.
+
+An :class:`ArmCodec` converts between the arm channels in degrees (``(T, C)``, the
+columns ``channel_index`` of the full skeleton) and the model's features ``(T, D)``.
+Decoding chooses, frame by frame, the Euler triple nearest the previous frame's (of the two
+triples of a rotation and their whole-turn shifts), so decoded channels are as continuous as
+the rotations are.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..motion.rotations import euler_to_quaternion, exp_map_to_euler, quaternion_to_exp_map
+from ..motion.types import Skeleton
+
+REPRESENTATIONS = ("euler", "expmap")
+DEFAULT_REPRESENTATION = "expmap"
+_ROT = ("Xrotation", "Yrotation", "Zrotation")
+
+
+def _alternative_euler(e: np.ndarray) -> np.ndarray:
+    """The other Tait-Bryan triple of the same rotation: (a + 180, 180 - b, c + 180)."""
+    alt = e + np.array([180.0, 0.0, 180.0])
+    alt[..., 1] = 180.0 - e[..., 1]
+    return alt
+
+
+def continuous_euler(euler_deg: np.ndarray, *, reference_deg: np.ndarray | None = None) -> np.ndarray:
+    """Make Euler triples continuous over time (axis 0), keeping every rotation.
+
+    Frame t takes, of its two triples shifted by whole turns, the one nearest frame t-1's
+    choice (frame 0: nearest ``reference_deg``, or itself).
+
+    Parameters
+    ----------
+    euler_deg : np.ndarray [shape=(T, ..., 3)], degrees
+    reference_deg : np.ndarray [shape=(..., 3)], optional
+
+    Returns
+    -------
+    np.ndarray [shape=(T, ..., 3)], degrees
+    """
+    e = np.asarray(euler_deg, dtype=np.float64)
+    out = np.empty_like(e)
+    prev = e[0] if reference_deg is None else np.asarray(reference_deg, dtype=np.float64)
+    cands = np.stack([e, _alternative_euler(e)])                        # (2, T, ..., 3)
+    for t in range(e.shape[0]):
+        c = cands[:, t]
+        c = c + 360.0 * np.round((prev - c) / 360.0)
+        d = np.sum((c - prev) ** 2, axis=-1)                            # (2, ...)
+        prev = np.where((d[1] < d[0])[..., None], c[1], c[0])
+        out[t] = prev
+    return out
+
+
+def continuous_exp_map(expmap: np.ndarray) -> np.ndarray:
+    """Make exponential maps continuous over time (axis 0): near 180° a rotation vector r
+    and ``r - 2π r/|r|`` are the same rotation; keep the one nearest the previous frame."""
+    r = np.asarray(expmap, dtype=np.float64).copy()
+    angle = np.linalg.norm(r, axis=-1, keepdims=True)
+    alt = r - 2.0 * np.pi * r / np.where(angle > 0, angle, 1.0)
+    for t in range(1, r.shape[0]):
+        use_alt = np.sum((alt[t] - r[t - 1]) ** 2, axis=-1) < np.sum((r[t] - r[t - 1]) ** 2, axis=-1)
+        r[t] = np.where(use_alt[..., None], alt[t], r[t])
+    return r
+
+
+@dataclass(frozen=True, eq=False)
+class ArmCodec:
+    """Arm channels (degrees) <-> model features, for one skeleton and channel selection.
+
+    Attributes
+    ----------
+    representation : "euler" or "expmap"
+    skeleton : Skeleton
+    channel_index : np.ndarray [shape=(C,), int]
+        Columns of the arm channels in the full skeleton.
+    """
+
+    representation: str
+    skeleton: Skeleton
+    channel_index: np.ndarray
+
+    def __post_init__(self):
+        if self.representation not in REPRESENTATIONS:
+            raise ConfigError("representation", f"must be one of {', '.join(REPRESENTATIONS)}, "
+                                                f"got {self.representation!r}")
+        if self.representation == "expmap":
+            self._groups()      # validates the channel layout
+
+    def _groups(self) -> list[tuple[np.ndarray, str]]:
+        """Per arm joint: positions of its 3 rotation channels within channel_index, and the order."""
+        names = self.skeleton.channel_names
+        cols = [names[i] for i in np.asarray(self.channel_index)]
+        groups, k = [], 0
+        while k < len(cols):
+            joint = cols[k].rsplit(".", 1)[0]
+            chans = [c.rsplit(".", 1)[1] for c in cols[k:k + 3]]
+            if len(chans) != 3 or any(c.rsplit(".", 1)[0] != joint for c in cols[k:k + 3]) \
+                    or sorted(chans) != list(_ROT):
+                raise ConfigError("representation", f"'expmap' needs all three rotation channels of every "
+                                                    f"arm joint, in file order; joint {joint!r} has {chans}")
+            groups.append((np.arange(k, k + 3), "".join(c[0] for c in chans)))
+            k += 3
+        return groups
+
+    @property
+    def n_features(self) -> int:
+        return int(len(self.channel_index))
+
+    @property
+    def feature_names(self) -> list[str]:
+        names = self.skeleton.channel_names
+        cols = [names[i] for i in np.asarray(self.channel_index)]
+        if self.representation == "euler":
+            return cols
+        return [f"{cols[g[0]].rsplit('.', 1)[0]}.expmap_{a}" for g, _ in self._groups() for a in "xyz"]
+
+    def encode(self, arm_deg: np.ndarray) -> np.ndarray:
+        """Arm channels (T, C) in degrees -> features (T, D) (continuous over time)."""
+        x = np.asarray(arm_deg, dtype=np.float64)
+        if self.representation == "euler":
+            return x.copy()
+        groups = self._groups()
+        r = np.stack([quaternion_to_exp_map(euler_to_quaternion(x[..., idx], order))
+                      for idx, order in groups], axis=-2)                  # (T, J, 3)
+        if r.ndim == 3:
+            r = continuous_exp_map(r)
+        out = np.empty(x.shape)
+        for j, (idx, _) in enumerate(groups):
+            out[..., idx] = r[..., j, :]
+        return out
+
+    def decode(self, features: np.ndarray, *, reference_deg: np.ndarray | None = None) -> np.ndarray:
+        """Features (T, D) -> arm channels (T, C) in degrees, continuous over time.
+
+        ``reference_deg`` (C,): the channel values the first frame should be nearest to
+        (e.g. the neutral pose's arm channels), so decoded angles stay in the training turn.
+        """
+        f = np.asarray(features, dtype=np.float64)
+        if self.representation == "euler":
+            return f.copy()
+        single = f.ndim == 1
+        f2 = f[None] if single else f
+        groups = self._groups()
+        e = np.stack([exp_map_to_euler(f2[:, idx], order) for idx, order in groups], axis=1)   # (T, J, 3)
+        ref = None if reference_deg is None else np.stack(
+            [np.asarray(reference_deg, dtype=np.float64)[idx] for idx, _ in groups])
+        e = continuous_euler(e, reference_deg=ref)
+        out = np.empty(f2.shape)
+        for j, (idx, _) in enumerate(groups):
+            out[:, idx] = e[:, j]
+        return out[0] if single else out

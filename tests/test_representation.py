@@ -1,0 +1,80 @@
+"""Arm features: Euler channels or per-joint exponential maps, and the way back."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gesturegen.data.representation import ArmCodec, continuous_euler, continuous_exp_map
+from gesturegen.errors import ConfigError
+from gesturegen.motion.rotations import euler_to_matrix, exp_map_to_matrix
+from gesturegen.motion.types import Skeleton
+
+
+def _skeleton(orders=("ZYX", "XZY")) -> tuple[Skeleton, np.ndarray]:
+    names = ["Hips"] + [f"J{i}" for i in range(len(orders))]
+    chans = [("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation")]
+    chans += [tuple(f"{a}rotation" for a in o) for o in orders]
+    offsets = np.tile([0.0, 10.0, 0.0], (len(names), 1))
+    sk = Skeleton(names, np.arange(-1, len(names) - 1), offsets, chans)
+    return sk, np.arange(6, sk.n_channels)
+
+
+def test_euler_is_the_identity():
+    sk, ci = _skeleton()
+    codec = ArmCodec("euler", sk, ci)
+    x = np.random.default_rng(0).uniform(-170, 170, (10, 6))
+    np.testing.assert_array_equal(codec.encode(x), x)
+    np.testing.assert_array_equal(codec.decode(x), x)
+
+
+def test_expmap_round_trip_gives_the_same_rotations():
+    sk, ci = _skeleton()
+    codec = ArmCodec("expmap", sk, ci)
+    rng = np.random.default_rng(1)
+    x = rng.uniform(-80, 80, (50, 6))
+    f = codec.encode(x)
+    assert f.shape == (50, 6) and np.all(np.linalg.norm(f[:, :3], axis=1) <= np.pi + 1e-12)
+    back = codec.decode(f)
+    for cols, order in ((slice(0, 3), "ZYX"), (slice(3, 6), "XZY")):
+        np.testing.assert_allclose(euler_to_matrix(back[:, cols], order), euler_to_matrix(x[:, cols], order),
+                                   atol=1e-10)
+        np.testing.assert_allclose(exp_map_to_matrix(f[:, cols]), euler_to_matrix(x[:, cols], order), atol=1e-10)
+    assert codec.feature_names == [f"J{j}.expmap_{a}" for j in range(2) for a in "xyz"]
+
+
+def test_decode_is_continuous_through_gimbal_lock():
+    """A wrist turning through Y = 90 degrees (ZYX gimbal lock): Euler angles from the matrix jump,
+    the decoded ones follow the rotation without jumps and give the same rotations."""
+    sk, ci = _skeleton(("ZYX",))
+    codec = ArmCodec("expmap", sk, ci)
+    t = np.linspace(0, 1, 200)
+    x = np.stack([40 * np.sin(2 * np.pi * t), 60 + 45 * t, 30 * np.cos(2 * np.pi * t)], axis=1)  # Y 60 -> 105
+    back = codec.decode(codec.encode(x), reference_deg=x[0])
+    np.testing.assert_allclose(euler_to_matrix(back, "ZYX"), euler_to_matrix(x, "ZYX"), atol=1e-9)
+    assert np.max(np.abs(np.diff(back, axis=0))) < 20.0
+
+
+def test_continuous_euler_undoes_wraps_and_flips():
+    # frame 1 is frame 0 moved a little but wrapped to (-180, 180]; frame 2 is the next small
+    # step written as the other Tait-Bryan triple (a + 180, 180 - b, c + 180), wrapped
+    e = np.array([[170.0, 10.0, 5.0], [-175.0, 12.0, 6.0], [8.0, 167.0, -173.5]])
+    c = continuous_euler(e)
+    np.testing.assert_allclose(c, [[170.0, 10.0, 5.0], [185.0, 12.0, 6.0], [188.0, 13.0, 6.5]], atol=1e-9)
+    np.testing.assert_allclose(euler_to_matrix(c, "ZYX"), euler_to_matrix(e, "ZYX"), atol=1e-12)
+
+
+def test_continuous_exp_map_avoids_the_flip_at_180_degrees():
+    angles = np.radians(np.linspace(170, 190, 21))
+    axis = np.array([0.0, 0.0, 1.0])
+    wrapped = np.where(angles[:, None] <= np.pi, axis * angles[:, None], -axis * (2 * np.pi - angles[:, None]))
+    r = continuous_exp_map(wrapped)
+    np.testing.assert_allclose(r, axis * angles[:, None], atol=1e-12)
+
+
+def test_expmap_needs_whole_joints():
+    sk, ci = _skeleton()
+    with pytest.raises(ConfigError, match="all three rotation channels"):
+        ArmCodec("expmap", sk, ci[:5])
+    with pytest.raises(ConfigError, match="representation"):
+        ArmCodec("quaternion", sk, ci)
