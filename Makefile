@@ -15,7 +15,9 @@ $(VENV)/.installed: pyproject.toml | $(BIN)/activate
 	touch $@
 
 demo: $(VENV)/.installed
-	$(BIN)/gesturegen demo -o $(OUT)
+	mkdir -p $(OUT)
+	$(BIN)/gesturegen generate examples/hello.wav -o $(OUT)/hello.bvh --video $(OUT)/hello.mp4
+	@echo "demo: the animation is $(OUT)/hello.bvh (open it in Blender: File > Import > BVH), the preview $(OUT)/hello.mp4"
 
 test: $(VENV)/.installed
 	$(BIN)/python -m pytest -q
