@@ -422,9 +422,9 @@ def test_unusual_but_valid_wav_generates(world, capsys, out, tmp_path, kind):
     assert motion.n_frames == round(2.0 * model.fps)
     assert motion.skeleton.names == model.skeleton.names
     assert np.all(np.isfinite(motion.values))
-    arms = motion.values[:, model.channel_index]
+    features = model.codec.encode(motion.values[:, model.channel_index])   # what the model generates
     lo, hi = model.mean - 6 * model.std - 1.0, model.mean + 6 * model.std + 1.0
-    assert np.all((arms >= lo) & (arms <= hi)), "generated arm channels far outside the training range"
+    assert np.all((features >= lo) & (features <= hi)), "generated arm features far outside the training range"
     assert sorted(os.listdir(out)) == ["g.bvh"]
 
 
@@ -536,8 +536,6 @@ def test_every_command_rejects_an_unwritable_output(world, capsys, tmp_path):
             assert listing(tmp_path) == before, argv
 
 
-@pytest.mark.xfail(strict=True, reason="cli/generate.py writes the BVH before it finds the --video path "
-                                        "unwritable; it should check every output before generating")
 def test_generate_with_an_unwritable_video_writes_no_bvh(world, capsys, tmp_path):
     target = _unwritable(tmp_path, "v.mp4")[0]
     before = listing(tmp_path)
@@ -547,8 +545,6 @@ def test_generate_with_an_unwritable_video_writes_no_bvh(world, capsys, tmp_path
     assert listing(tmp_path) == before
 
 
-@pytest.mark.xfail(strict=True, reason="cli/generate.py creates the output folder of several inputs before "
-                                        "it loads the model; it should create it only once there is output")
 def test_generate_with_several_inputs_and_a_bad_model_creates_no_folder(world, capsys, tmp_path):
     model, named = world["models"]["garbage_npz"]
     second = tmp_path / "second.wav"

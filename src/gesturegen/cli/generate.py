@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -95,21 +96,30 @@ def run(args: argparse.Namespace) -> int:
     for s in args.speech:
         if not Path(s).is_file():
             raise ConfigError(s, "speech file does not exist")
-    if len(pairs) > 1:
-        Path(args.output).mkdir(parents=True, exist_ok=True)
+    out_dir = Path(args.output) if len(pairs) > 1 or Path(args.output).is_dir() else None
+    # every output must be writable before any work, so a failure leaves nothing behind
+    for target in {p.parent for pair in pairs for p in pair if p is not None}:
+        folder = target.parent if target == out_dir else target
+        if not folder.is_dir():
+            raise ConfigError(target, "cannot write there: the folder does not exist")
+        if not os.access(folder, os.W_OK):
+            raise ConfigError(target, "cannot write there: the folder is not writable")
     model_dir = args.model if args.model else default_model_path()
     model = GestureModel.load(model_dir)
     correlation = _load_curve(args.correlation) if isinstance(args.correlation, Path) else args.correlation
     motions = generate_many(model, args.speech, seeds=[args.seed] * len(args.speech),
                             correlation=correlation, initial_pose=args.initial_pose,
                             gibbs_steps=args.gibbs_steps, smooth=not args.no_smooth)
+    if out_dir is not None:
+        out_dir.mkdir(exist_ok=True)
     bar = tqdm(total=len(pairs), desc="writing", unit="file", disable=args.quiet or len(pairs) < 2,
                file=sys.stderr)
     for speech, motion, (bvh, mp4) in zip(args.speech, motions, pairs):
+        if mp4 is not None:       # the video first: it is the step more likely to fail
+            render_video([motion], mp4, audio=speech, progress=not args.quiet and len(pairs) == 1)
         write_bvh(bvh, motion)
         print(f"{bvh}  ({motion.n_frames} frames, {motion.duration_s:.2f} s at {motion.fps:g} fps)")
         if mp4 is not None:
-            render_video([motion], mp4, audio=speech, progress=not args.quiet and len(pairs) == 1)
             print(mp4)
         bar.update(1)
     bar.close()
