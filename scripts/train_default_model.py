@@ -28,7 +28,7 @@ QUALITY_SEEDS = (0, 1, 2)
 
 def main(argv=None) -> int:
     from gesturegen.data.prepare import prepare
-    from gesturegen.evaluation.quality import format_quality, holdout_quality
+    from gesturegen.evaluation.quality import format_quality, holdout_quality, one_step_prediction
     from gesturegen.models import load_config, train
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -52,11 +52,18 @@ def main(argv=None) -> int:
         seconds = time.perf_counter() - t0
         print(f"trained in {seconds:.0f} s", file=sys.stderr)
         quality = holdout_quality(corpus, model, seeds=QUALITY_SEEDS)
+        one_step = one_step_prediction(corpus, model)
     model.training["holdout_quality"] = quality
+    model.training["holdout_one_step_mse"] = one_step
     model.training["trained_by"] = "scripts/train_default_model.py"
     model.training["data"] = "ZEGGS 067_Speech_2_x_1_0 (CC BY-NC-ND 4.0), frames 0-1464 at 30 fps"
     args.out.parent.mkdir(parents=True, exist_ok=True)
     model.save(args.out)
+    print(f"training: {seconds:.0f} s; final reconstruction error CRBM "
+          f"{model.training['crbm_recon_error'][-1]:.4f}, FCRBM {model.training['fcrbm_recon_error'][-1]:.6f}")
+    print(f"held-out one-step MSE (normalised, {one_step['frames']} frames): CRBM {one_step['crbm']:.4f}, "
+          f"repeat last frame {one_step['repeat_last_frame']:.4f}, linear AR({one_step['order']}) "
+          f"{one_step['linear_ar']:.4f}")
     print(format_quality(quality))
     print(f"model written to {args.out}")
     return 0

@@ -10,7 +10,8 @@ of the wrist-speed histogram to the original's), plus two checks of "lively but 
   channel, and ``max_excess_pct`` — the largest excursion beyond that range, in % of the
   channel's range (the bar: at most 10 %); channels are the model's arm features (Euler
   channels or per-joint exponential maps, :mod:`gesturegen.data.representation`), where a
-  range is meaningful (an Euler angle is only defined up to whole turns);
+  range is meaningful (an Euler angle is only defined up to whole turns); the same check
+  of the real held-out motion is reported beside it;
 * ``max_accel_ratio`` — the largest wrist acceleration of the generated motion over the
   smoothing threshold (the training motion's largest, same measure:
   :func:`gesturegen.generation.smoothing.wrist_acceleration`); the bar: at most 1.
@@ -53,12 +54,19 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = 30, sm
     lo, hi = train.min(axis=0), train.max(axis=0)
     span = np.maximum(hi - lo, 1e-9)
 
+    def range_check(features: np.ndarray) -> dict:
+        excess = np.maximum(lo - features, features - hi) / span        # > 0 outside the range
+        return {"out_of_range_pct": float(100 * np.mean(excess > 0)),
+                "max_excess_pct": float(100 * max(excess.max(), 0.0))}
+
     reference = {}
     for c in REFERENCE_CONDITIONS:
         rows = [_row(_clip_metrics(st["positions"][c], st["positions"]["original"], st["intensity_db"], **kw))
                 for st in stretches if c in st["positions"]]
         if rows:
             reference[c] = {k: float(np.mean([r[k] for r in rows])) for k in rows[0]}
+    # the real held-out motion against the same training range: how far people themselves go
+    reference["original"].update(range_check(np.concatenate([s.motion for s in corpus.holdout_segments()])))
 
     per_seed = []
     cols = np.asarray(model.channel_index)
@@ -74,11 +82,8 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = 30, sm
             rows.append(_row(_clip_metrics(pos, st["positions"]["original"][:n], st["intensity_db"][:n], **kw)))
             arms_all.append(model.codec.encode(gen.values[:n][:, cols]))
             acc_max = max(acc_max, float(wrist_acceleration(pos, fps=fps).max()))
-        arms = np.concatenate(arms_all)
-        excess = np.maximum(lo - arms, arms - hi) / span                  # > 0 outside the range
         row = {k: float(np.mean([r[k] for r in rows])) for k in rows[0]}
-        row.update(seed=int(seed), out_of_range_pct=float(100 * np.mean(excess > 0)),
-                   max_excess_pct=float(100 * max(excess.max(), 0.0)),
+        row.update(seed=int(seed), **range_check(np.concatenate(arms_all)),
                    max_accel_ratio=acc_max / float(model.max_wrist_accel))
         per_seed.append(row)
     return {"reference": reference, "seeds": per_seed, "gibbs_steps": int(gibbs_steps),
@@ -90,10 +95,50 @@ def format_quality(q: dict) -> str:
     lines = ["| motion | r (best lag) | lag s | wrist-speed std cm/s | Hellinger speed | outside range % | max excess % | max accel / threshold |",
              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for c, r in q["reference"].items():
+        rng = (f"{r['out_of_range_pct']:.1f} | {r['max_excess_pct']:.1f}" if "max_excess_pct" in r else " | ")
         lines.append(f"| {c} | {r['r']:.3f} | {r['lag_s']:+.2f} | {r['speed_std_cm_s']:.1f} | "
-                     f"{r['hellinger_speed']:.3f} | | | |")
+                     f"{r['hellinger_speed']:.3f} | {rng} | |")
     for r in q["seeds"]:
         lines.append(f"| generated, seed {r['seed']} | {r['r']:.3f} | {r['lag_s']:+.2f} | {r['speed_std_cm_s']:.1f} | "
                      f"{r['hellinger_speed']:.3f} | {r['out_of_range_pct']:.1f} | {r['max_excess_pct']:.1f} | "
                      f"{r['max_accel_ratio']:.2f} |")
     return "\n".join(lines)
+
+
+def one_step_prediction(corpus, model, *, steps: int = 30) -> dict:
+    """Held-out one-step prediction error of the bottom CRBM against two references.
+
+    On every held-out segment (normalised arm features, the model's statistics), each frame
+    t >= n is predicted from frames t-n .. t-1 by: the CRBM (deterministic mean-field,
+    ``steps`` alternations, :meth:`CRBM.predict`); "repeat the last frame"; and a linear
+    autoregressive model of the same order n fitted by least squares (with a bias) on the
+    training segments' windows. Errors are mean squared errors per channel in normalised
+    units (1.0 = the training variance).
+    """
+    from ..models.crbm import history_windows
+
+    crbm = model.stack.crbm
+    n = crbm.order
+
+    def windows(segs):
+        vs, ps = [], []
+        for s in segs:
+            if s.n_frames > n:
+                v, p = history_windows(model.normalise(s.motion), n)
+                vs.append(v)
+                ps.append(p)
+        return np.concatenate(vs), np.concatenate(ps)
+
+    v_tr, p_tr = windows(corpus.train_segments())
+    v_ho, p_ho = windows(corpus.holdout_segments())
+    design = np.hstack([p_tr, np.ones((p_tr.shape[0], 1))])
+    coef, *_ = np.linalg.lstsq(design, v_tr, rcond=None)
+    linear = np.hstack([p_ho, np.ones((p_ho.shape[0], 1))]) @ coef
+    pred = crbm.predict(p_ho.astype(crbm.dtype), steps=steps).astype(np.float64)
+    last = p_ho[:, -v_ho.shape[1]:]
+
+    def mse(x):
+        return float(np.mean((x - v_ho) ** 2))
+
+    return {"frames": int(v_ho.shape[0]), "order": int(n), "crbm": mse(pred),
+            "repeat_last_frame": mse(last), "linear_ar": mse(linear)}
