@@ -1,12 +1,11 @@
 """Train the shipped default model from the ZEGGS pair and measure it on the held-out 20 s.
 
-    .venv/bin/python scripts/train_default_model.py [--data ../shared/data/zeggs] [--config scripts/default_model.toml]
+    .venv/bin/python scripts/train_default_model.py [--data ../shared/data/zeggs] [--config CFG.toml]
                                                     [--out src/gesturegen/assets/default_model] [--seed 0]
 
 Steps: ``prepare`` with the last 20 s of the recording held out (frames 1465–2064 at
 30 fps, DATA.md's split: never used for training, normalisation, thresholds or correlation
-samples), ``train`` with the settings of ``scripts/default_model.toml`` (the package defaults
-when that file is absent), then issue 8's quality table over three seeds on the held-out
+samples), ``train`` with the package's default settings (or ``--config`` / ``--set``), then issue 8's quality table over three seeds on the held-out
 speech (``gesturegen.evaluation.quality``). The table is printed and stored in the model's
 ``model.json`` (``training.holdout_quality``) so the shipped numbers travel with the weights.
 The model inherits the data's licence: ZEGGS, CC BY-NC-ND 4.0 — non-commercial use only.
@@ -33,7 +32,7 @@ def main(argv=None) -> int:
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=REPO.parent / "shared" / "data" / "zeggs")
-    ap.add_argument("--config", type=Path, default=REPO / "scripts" / "default_model.toml")
+    ap.add_argument("--config", type=Path, default=None, help="training settings (TOML); default: the package defaults")
     ap.add_argument("--out", type=Path, default=REPO / "src" / "gesturegen" / "assets" / "default_model")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE")
@@ -41,8 +40,7 @@ def main(argv=None) -> int:
 
     from gesturegen.models import parse_overrides
 
-    cfg = load_config(args.config if args.config.is_file() else None,
-                      overrides=parse_overrides(args.settings))
+    cfg = load_config(args.config, overrides=parse_overrides(args.settings))
     with tempfile.TemporaryDirectory() as tmp:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")     # the pose-only BVH beside the pair has no audio
