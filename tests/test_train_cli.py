@@ -37,7 +37,7 @@ def _params(model: GestureModel) -> dict:
 # ---------------------------------------------------------------------- config
 def test_defaults_are_the_design_values():
     cfg = TrainConfig()
-    assert (cfg.crbm.n_hidden, cfg.crbm.order, cfg.crbm.cd_k) == (300, 6, 1)
+    assert (cfg.crbm.n_hidden, cfg.crbm.order, cfg.crbm.cd_k) == (150, 6, 1)
     assert (cfg.fcrbm.n_hidden, cfg.fcrbm.order, cfg.fcrbm.factors, cfg.fcrbm.features) == (300, 6, 200, 100)
     assert cfg.crbm.learning_rate_ar < cfg.crbm.learning_rate
 

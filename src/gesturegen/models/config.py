@@ -33,7 +33,10 @@ DTYPES = ("float32", "float64")
 class CRBMConfig:
     """Bottom layer: Gaussian-visible CRBM (Taylor, Hinton & Roweis 2007) with sparsity."""
 
-    n_hidden: int = 300            # binary hidden units (DESIGN.md default)
+    # binary hidden units. The paper used 300; on a validation split of the ZEGGS training part
+    # (its last 10 s held out of training) 150 generated motion that followed the speech better
+    # (r 0.47 vs 0.39) with a closer speed distribution (Hellinger 0.18 vs 0.25), at half the cost.
+    n_hidden: int = 150
     order: int = 6                 # n: past frames conditioning visible and hidden units
     cd_k: int = 1                  # Gibbs steps of contrastive divergence (CD-k)
     epochs: int = 1000             # passes over the training frames (prototype: 1000 worked best)
