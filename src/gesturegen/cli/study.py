@@ -2,7 +2,7 @@
 
 ::
 
-    gesturegen study build CORPUS --model MODEL -o STUDY_DIR [--clips 14] [--clip-s 2..7] [--seed N]
+    gesturegen study build CORPUS [--model MODEL] -o STUDY_DIR [--clips 14] [--clip-s 2..7] [--seed N]
     gesturegen study serve STUDY_DIR [--host 127.0.0.1] [--port 8000]
     gesturegen study export STUDY_DIR -o answers.csv
     gesturegen study analyze STUDY_DIR|answers.csv -o REPORT_DIR
@@ -42,7 +42,7 @@ def register(sub) -> None:
                      description="Render clips of held-out speech with the original, generated and "
                                  "mismatched motion side by side (positions balanced) into STUDY_DIR.")
     b.add_argument("corpus", metavar="CORPUS", help="prepared corpus folder (gesturegen prepare)")
-    b.add_argument("--model", required=True, metavar="MODEL", help="trained model (gesturegen train)")
+    b.add_argument("--model", metavar="MODEL", help="trained model (gesturegen train); default: the shipped model")
     b.add_argument("-o", "--output", required=True, metavar="STUDY_DIR", help="new study folder")
     b.add_argument("--clips", type=int, default=14, help="number of clips (default 14, as the paper)")
     b.add_argument("--clip-s", type=_clip_range, default=(2.0, 7.0), metavar="MIN..MAX",
@@ -77,7 +77,10 @@ def run_build(args: argparse.Namespace) -> int:
 
     if args.clips < 1:
         raise StudyError("--clips", f"must be at least 1, not {args.clips}")
-    out = build(args.corpus, args.model, args.output, n_clips=args.clips, clip_s=args.clip_s,
+    from ..defaults import default_model_path
+
+    model = args.model if args.model else default_model_path()
+    out = build(args.corpus, model, args.output, n_clips=args.clips, clip_s=args.clip_s,
                 seed=args.seed, progress=True)
     sys.stderr.write(f"wrote {out} ({args.clips} clips); run `gesturegen study serve {out}`\n")
     return 0
