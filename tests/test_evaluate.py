@@ -245,11 +245,24 @@ def test_default_model_end_to_end(tmp_path, zeggs_bvh):
         path = default_model_path()
     except (ImportError, ModelError) as exc:
         pytest.skip(f"no default model: {exc}")
-    corpus = prepare(zeggs_bvh.parent, tmp_path / "corpus", holdout_s=20.0, progress=False)
-    res = evaluate(corpus, GestureModel.load(path), n_clips=6, seed=0, out_dir=tmp_path / "report",
+    with pytest.warns(Warning, match="no audio file"):        # the pose-only BVH beside the pair
+        corpus = prepare(zeggs_bvh.parent, tmp_path / "corpus", holdout_s=20.0, progress=False)
+    model = GestureModel.load(path)
+    res = evaluate(corpus, model, n_clips=6, seed=0, out_dir=tmp_path / "report",
                    n_boot=200, progress=False)
     assert "generated" in res["conditions"]
     assert np.isfinite(res["whole"][0]["conditions"]["generated"]["sync_r"])
+    # issue 8's bars that the shipped model must keep on the unseen 20 s (three seeds): it
+    # follows the speech better than real motion of another utterance, by every seed, and on
+    # average at least as well as DESIGN.md's prototype bar (0.31); smoothing holds the wrists
+    # under the training motion's largest acceleration
+    from gesturegen.evaluation.quality import holdout_quality
+
+    q = holdout_quality(corpus, model, seeds=(0, 1, 2))
+    mismatched_r = q["reference"]["mismatched"]["r"]
+    assert all(row["r"] > mismatched_r for row in q["seeds"])
+    assert np.mean([row["r"] for row in q["seeds"]]) >= 0.31
+    assert all(row["max_accel_ratio"] <= 1.0 for row in q["seeds"])
 
 
 def test_mismatched_falls_back_to_training_segments_without_bvh(synthetic, tmp_path):

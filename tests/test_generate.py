@@ -4,6 +4,7 @@ skeleton -> BVH (and MP4), its knobs, reproducibility, batching and the CLI."""
 from __future__ import annotations
 
 import subprocess
+from pathlib import Path
 
 import imageio_ffmpeg
 import numpy as np
@@ -222,3 +223,20 @@ class _nothing:
 
     def __exit__(self, *exc):
         return False
+
+
+def test_shipped_model_generates_without_training_data(tmp_path, capsys):
+    """The default model ships inside the package (at most 20 MB), records where it came from,
+    and turns the example speech into a full-skeleton BVH with no --model."""
+    from gesturegen.defaults import default_model_path
+
+    path = default_model_path()
+    size = sum(f.stat().st_size for f in path.iterdir())
+    assert size <= 20 * 2 ** 20
+    model = GestureModel.load(path)
+    assert "ZEGGS" in model.training["data"] and model.training["holdout_quality"]["seeds"]
+    example = Path(__file__).resolve().parents[1] / "examples" / "hello.wav"
+    out = tmp_path / "hello.bvh"
+    assert main(["generate", str(example), "-o", str(out), "--quiet"]) == 0
+    motion = read_bvh(out)
+    assert motion.skeleton.n_joints == 75 and motion.n_frames == round(sf.info(example).duration * 30)
