@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
+
+from gesturegen.generation import merge_arms
 import pytest
 
 from gesturegen.evaluation import baselines as B
@@ -26,7 +28,7 @@ def test_merge_and_neutral():
     neutral = np.arange(10, dtype=float)
     ci = np.array([2, 5, 7])
     arms = np.full((4, 3), -1.0)
-    full = B.merge_arms(arms, channel_index=ci, neutral_pose=neutral)
+    full = merge_arms(arms, channel_index=ci, neutral_pose=neutral)
     assert full.shape == (4, 10)
     np.testing.assert_array_equal(full[:, ci], -1.0)
     np.testing.assert_array_equal(full[:, [0, 1, 3, 4, 6, 8, 9]], np.tile(neutral[[0, 1, 3, 4, 6, 8, 9]], (4, 1)))

@@ -22,16 +22,13 @@ file is ``Recording.audio_path``.
 
 from __future__ import annotations
 
-import json
 import os
-import zipfile
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .._atomic import atomic_dir
+from .._folder import read_folder, write_folder
 from ..errors import CorpusError
 from ..motion.types import Skeleton
 
@@ -149,35 +146,14 @@ class Corpus:
             "recordings": [vars(r) for r in self.recordings],
             "config": self.config,
         }
-        with atomic_dir(path) as tmp:
-            np.savez_compressed(tmp / "corpus.npz", **arrays)
-            (tmp / "corpus.json").write_text(json.dumps(meta, indent=1))
-        return path
+        return write_folder(path, "corpus", meta, arrays, compress=True)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "Corpus":
         """Read a corpus folder written by :meth:`save` (no pickle)."""
-        path = Path(path)
-        jpath, npath = path / "corpus.json", path / "corpus.npz"
-        if not path.is_dir():
-            raise CorpusError(path, "not a corpus folder (run `gesturegen prepare DATA_DIR -o CORPUS` first)")
-        for p in (jpath, npath):
-            if not p.is_file():
-                raise CorpusError(p, "missing from the corpus folder; prepare the corpus again")
-        try:
-            meta = json.loads(jpath.read_text())
-        except (ValueError, UnicodeDecodeError) as exc:
-            raise CorpusError(jpath, f"not valid JSON ({exc})") from None
-        if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-            raise CorpusError(jpath, f"not a gesturegen corpus (expected format {FORMAT!r})")
-        if meta.get("format_version") != FORMAT_VERSION:
-            raise CorpusError(jpath, f"corpus format version {meta.get('format_version')} is not "
-                                     f"{FORMAT_VERSION}; prepare the corpus again")
-        try:
-            with np.load(npath, allow_pickle=False) as z:
-                arrays = {k: z[k] for k in z.files}
-        except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
-            raise CorpusError(npath, f"corrupt or unreadable array file ({exc})") from None
+        meta, arrays = read_folder(path, "corpus", fmt=FORMAT, version=FORMAT_VERSION, error=CorpusError,
+                                   what="corpus", remedy="prepare the corpus again "
+                                                         "(`gesturegen prepare DATA_DIR -o CORPUS`)")
         try:
             segments = []
             for i, m in enumerate(meta["segments"]):

@@ -11,14 +11,15 @@
   prosody features; this baseline keeps only the nearest-neighbour selection).
 
 Arm arrays have the corpus's arm channels as columns (``corpus.channel_index``);
-:func:`merge_arms` puts them back into the full skeleton with the neutral pose for every
-other channel. (``gesturegen.generation`` had no such helper when this was written; the
-generator performs the same merge for its output.)
+:func:`gesturegen.generation.merge_arms` puts them back into the full skeleton with the
+neutral pose for every other channel, as the generator does for its own output.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+
 
 SELECTION_WINDOW_S = 1.0     # prosody window compared per step
 SELECTION_HOP_S = 0.5        # a new segment is chosen every hop
@@ -38,25 +39,6 @@ def prosody_tracks(labels: np.ndarray, *, label_window: int) -> np.ndarray:
     w = int(label_window)
     labels = np.asarray(labels, dtype=np.float64)
     return labels[:, [w, 3 * w + 1]]
-
-
-def merge_arms(arms: np.ndarray, *, channel_index: np.ndarray, neutral_pose: np.ndarray) -> np.ndarray:
-    """Full-skeleton channel values: the neutral pose everywhere, the arm channels from ``arms``.
-
-    Parameters
-    ----------
-    arms : np.ndarray [shape=(n, C)], degrees
-    channel_index : np.ndarray [shape=(C,), int], column of each arm channel in the skeleton
-    neutral_pose : np.ndarray [shape=(n_channels,)]
-
-    Returns
-    -------
-    np.ndarray [shape=(n, n_channels), float64]
-    """
-    arms = np.asarray(arms, dtype=np.float64)
-    full = np.repeat(np.asarray(neutral_pose, dtype=np.float64)[None, :], arms.shape[0], axis=0)
-    full[:, np.asarray(channel_index, dtype=int)] = arms
-    return full
 
 
 def neutral_arms(n_frames: int, *, channel_index: np.ndarray, neutral_pose: np.ndarray) -> np.ndarray:

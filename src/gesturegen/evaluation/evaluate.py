@@ -38,6 +38,7 @@ import numpy as np
 from .._atomic import check_output_dir
 from ..errors import AudioError, BVHError, ConfigError, CorpusError, ModelError
 from ..motion.types import Motion
+from ..generation.generate import merge_arms
 from . import baselines as B
 from . import metrics as M
 from . import stats as S
@@ -106,7 +107,7 @@ def _mismatch_source(corpus, recording, cache: dict) -> tuple[np.ndarray, list, 
             raise CorpusError(recording.bvh_path, f"cannot build the mismatched condition: {exc.message}, "
                                                   "and the recording has no training segments") from None
         arms = np.concatenate(train)
-        full = B.merge_arms(arms, channel_index=corpus.channel_index, neutral_pose=corpus.neutral_pose)
+        full = merge_arms(arms, channel_index=corpus.channel_index, neutral_pose=corpus.neutral_pose)
         out = (full, [], f"training segments of {recording.stem} (arms on the neutral body; BVH unreadable: "
                          f"{exc.message})")
     cache[recording.stem] = out
@@ -150,7 +151,7 @@ def _stretches(corpus, model, *, seed: int, gibbs_steps: int, progress: bool) ->
         return M.wrist_positions(Motion(skel, values, 1.0 / fps), wrists)
 
     def arms_on_body(arms):
-        return B.merge_arms(arms, channel_index=corpus.channel_index, neutral_pose=corpus.neutral_pose)
+        return merge_arms(arms, channel_index=corpus.channel_index, neutral_pose=corpus.neutral_pose)
 
     for k, seg in enumerate(corpus.holdout_segments()):
         if seg.full_motion is None:

@@ -10,15 +10,12 @@ which generation samples (the paper's "pseudo-random" correlations).
 
 from __future__ import annotations
 
-import json
 import os
-import zipfile
-import zlib
 from pathlib import Path
 
 import numpy as np
 
-from .._atomic import atomic_dir
+from .._folder import read_folder, write_folder
 from ..errors import ModelError
 from ..motion.types import Skeleton
 from .crbm import CRBM, PARAM_NAMES as CRBM_PARAMS
@@ -186,31 +183,15 @@ class GestureModel:
             "training": self.training,
             "shapes": {k: list(np.shape(v)) for k, v in arrays.items()},
         }
-        with atomic_dir(path) as tmp:
-            np.savez(tmp / "model.npz", **arrays)
-            (tmp / "model.json").write_text(json.dumps(meta, indent=1))
-        return path
+        return write_folder(path, "model", meta, arrays)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "GestureModel":
         """Read a model folder written by :meth:`save` (no pickle); ModelError when it is not one."""
-        path = Path(path)
-        if not path.is_dir():
-            raise ModelError(path, "not a model folder (train one with `gesturegen train CORPUS -o MODEL`)")
-        jpath, npath = path / "model.json", path / "model.npz"
-        for p in (jpath, npath):
-            if not p.is_file():
-                raise ModelError(p, "missing from the model folder; train or copy the model again")
-        try:
-            meta = json.loads(jpath.read_text(encoding="utf-8"))
-        except (ValueError, UnicodeDecodeError) as exc:
-            raise ModelError(jpath, f"not valid JSON ({exc})") from None
-        if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-            raise ModelError(jpath, f"not a gesturegen model (expected format {FORMAT!r})")
-        if meta.get("format_version") != FORMAT_VERSION:
-            raise ModelError(jpath, f"model format version {meta.get('format_version')!r} is not "
-                                    f"{FORMAT_VERSION}; train the model again with this gesturegen")
-        arrays = _read_arrays(npath)
+        meta, arrays = read_folder(path, "model", fmt=FORMAT, version=FORMAT_VERSION, error=ModelError,
+                                   what="model", remedy="train the model again with this gesturegen "
+                                                        "(`gesturegen train CORPUS -o MODEL`)")
+        npath = Path(path) / "model.npz"
         needed = [f"crbm_{k}" for k in CRBM_PARAMS] + [f"fcrbm_{k}" for k in FCRBM_PARAMS] + list(_META_ARRAYS)
         missing = [k for k in needed if k not in arrays]
         if missing:
@@ -240,20 +221,3 @@ class GestureModel:
                        version=meta.get("version"))
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelError(path, f"model files are inconsistent ({exc}); train the model again") from None
-
-
-def _read_arrays(npath: Path) -> dict[str, np.ndarray]:
-    """Every array of an npz, refusing pickles and object arrays."""
-    try:
-        z = np.load(npath, allow_pickle=False)
-        if not isinstance(z, np.lib.npyio.NpzFile):
-            raise ValueError("a single array, not an npz archive")
-        with z:
-            return {k: z[k] for k in z.files}
-    except ValueError as exc:
-        if "pickle" in str(exc).lower():
-            raise ModelError(npath, "holds pickled data or object arrays, which gesturegen never loads; "
-                                    "train the model again") from None
-        raise ModelError(npath, f"corrupt or unreadable array file ({exc})") from None
-    except (OSError, EOFError, zipfile.BadZipFile, zlib.error, KeyError) as exc:
-        raise ModelError(npath, f"corrupt or unreadable array file ({exc})") from None
