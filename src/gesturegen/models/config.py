@@ -35,7 +35,8 @@ class CRBMConfig:
 
     # binary hidden units. The paper used 300; on a validation split of the ZEGGS training part
     # (its last 10 s held out of training) 150 generated motion that followed the speech better
-    # (r 0.47 vs 0.39) with a closer speed distribution (Hellinger 0.18 vs 0.25), at half the cost.
+    # (r 0.47 and, with a second training seed, 0.44, vs 0.39 for 300), at half the cost; the
+    # spread between training seeds is as large as the difference.
     n_hidden: int = 150
     order: int = 6                 # n: past frames conditioning visible and hidden units
     cd_k: int = 1                  # Gibbs steps of contrastive divergence (CD-k)
