@@ -193,6 +193,12 @@ def test_cli_many_inputs_go_to_a_folder(model_dir, speech, tmp_path):
     assert read_bvh(out / "other.bvh").n_frames == 90
 
 
+def test_cli_one_input_into_a_new_folder(model_dir, speech, tmp_path):
+    out = tmp_path / "fresh"
+    assert main(["generate", str(speech), "-o", f"{out}/", "--model", str(model_dir), "--quiet"]) == 0
+    assert read_bvh(out / "speech.bvh").n_frames == round(6.1 * 30)
+
+
 @pytest.mark.parametrize("case", ["missing_model", "not_bvh", "text_wav", "bad_correlation"])
 def test_cli_errors_are_one_line_and_leave_outputs_alone(model_dir, speech, tmp_path, capsys, case):
     out = tmp_path / "keep.bvh"

@@ -65,7 +65,8 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _outputs(speech: list[str], output: str, video) -> list[tuple[Path, Path | None]]:
+def _outputs(speech: list[str], output: str, video) -> tuple[list[tuple[Path, Path | None]], Path | None]:
+    """The (BVH, MP4 or None) path of every input, and the output folder when -o names one."""
     out = Path(output)
     many = len(speech) > 1 or out.is_dir() or output.endswith(("/", "\\"))
     if many:
@@ -74,13 +75,11 @@ def _outputs(speech: list[str], output: str, video) -> list[tuple[Path, Path | N
         stems = [Path(s).stem for s in speech]
         if len(set(stems)) != len(stems):
             raise ConfigError(out, "two inputs share a file stem; their outputs would overwrite each other")
-        pairs = [(out / f"{st}.bvh", (out / f"{st}.mp4") if video else None) for st in stems]
-    else:
-        if out.suffix.lower() != ".bvh":
-            raise ConfigError(out, "the output file must end in .bvh (or name a folder)")
-        vid = None if not video else (out.with_suffix(".mp4") if video is True else Path(video))
-        pairs = [(out, vid)]
-    return pairs
+        return [(out / f"{st}.bvh", (out / f"{st}.mp4") if video else None) for st in stems], out
+    if out.suffix.lower() != ".bvh":
+        raise ConfigError(out, "the output file must end in .bvh (or name a folder)")
+    vid = None if not video else (out.with_suffix(".mp4") if video is True else Path(video))
+    return [(out, vid)], None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -92,11 +91,10 @@ def run(args: argparse.Namespace) -> int:
     from ..motion.bvh import write_bvh
     from ..render.video import render_video
 
-    pairs = _outputs(args.speech, args.output, args.video)
+    pairs, out_dir = _outputs(args.speech, args.output, args.video)
     for s in args.speech:
         if not Path(s).is_file():
             raise ConfigError(s, "speech file does not exist")
-    out_dir = Path(args.output) if len(pairs) > 1 or Path(args.output).is_dir() else None
     # every output must be writable before any work, so a failure leaves nothing behind
     for target in {p.parent for pair in pairs for p in pair if p is not None}:
         folder = target.parent if target == out_dir else target
@@ -111,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
                             correlation=correlation, initial_pose=args.initial_pose,
                             gibbs_steps=args.gibbs_steps, smooth=not args.no_smooth)
     if out_dir is not None:
-        out_dir.mkdir(exist_ok=True)
+        out_dir.mkdir(exist_ok=True)      # checked above: its parent exists and is writable
     bar = tqdm(total=len(pairs), desc="writing", unit="file", disable=args.quiet or len(pairs) < 2,
                file=sys.stderr)
     for speech, motion, (bvh, mp4) in zip(args.speech, motions, pairs):
