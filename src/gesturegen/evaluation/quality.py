@@ -64,17 +64,18 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = 30, sm
         rows = [_row(_clip_metrics(st["positions"][c], st["positions"]["original"], st["intensity_db"], **kw))
                 for st in stretches if c in st["positions"]]
         if rows:
-            reference[c] = {k: float(np.mean([r[k] for r in rows])) for k in rows[0]}
+            reference[c] = {name: float(np.mean([r[name] for r in rows])) for name in rows[0]}
     # the real held-out motion against the same training range: how far people themselves go
     reference["original"].update(range_check(np.concatenate([s.motion for s in corpus.holdout_segments()])))
 
     per_seed = []
     cols = np.asarray(model.channel_index)
+    # the speech of every held-out stretch, read once for all seeds
+    speech = [_audio_span(recs[seg.recording], seg.start_frame, seg.n_frames, fps)
+              for seg in corpus.holdout_segments()]
     for seed in seeds:
         rows, arms_all, acc_max = [], [], 0.0
-        for k, st in enumerate(stretches):
-            seg = corpus.holdout_segments()[k]
-            audio, sr = _audio_span(recs[seg.recording], seg.start_frame, seg.n_frames, fps)
+        for k, (st, (audio, sr)) in enumerate(zip(stretches, speech)):
             gen = model.generate(audio, sr=sr, seed=int(seed) + k, gibbs_steps=gibbs_steps,
                                  smooth=smooth, correlation=correlation)
             n = min(gen.n_frames, st["n_frames"])
@@ -82,7 +83,7 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = 30, sm
             rows.append(_row(_clip_metrics(pos, st["positions"]["original"][:n], st["intensity_db"][:n], **kw)))
             arms_all.append(model.codec.encode(gen.values[:n][:, cols]))
             acc_max = max(acc_max, float(wrist_acceleration(pos, fps=fps).max()))
-        row = {k: float(np.mean([r[k] for r in rows])) for k in rows[0]}
+        row = {name: float(np.mean([r[name] for r in rows])) for name in rows[0]}
         row.update(seed=int(seed), **range_check(np.concatenate(arms_all)),
                    max_accel_ratio=acc_max / float(model.max_wrist_accel))
         per_seed.append(row)
