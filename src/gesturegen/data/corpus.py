@@ -22,6 +22,7 @@ file is ``Recording.audio_path``.
 
 from __future__ import annotations
 
+import functools
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -87,7 +88,7 @@ class Corpus:
         names = self.skeleton.channel_names
         return [names[i] for i in self.channel_index]
 
-    @property
+    @functools.cached_property
     def codec(self):
         """The :class:`~gesturegen.data.representation.ArmCodec` of the arm features."""
         from .representation import ArmCodec

@@ -102,10 +102,14 @@ class ArmCodec:
         if self.representation not in REPRESENTATIONS:
             raise ConfigError("representation", f"must be one of {', '.join(REPRESENTATIONS)}, "
                                                 f"got {self.representation!r}")
-        if self.representation == "expmap":
-            self._groups()      # validates the channel layout
+        # per-joint layout, computed (and validated) once
+        object.__setattr__(self, "_joint_groups",
+                           self._find_groups() if self.representation == "expmap" else [])
 
     def _groups(self) -> list[tuple[np.ndarray, str]]:
+        return self._joint_groups
+
+    def _find_groups(self) -> list[tuple[np.ndarray, str]]:
         """Per arm joint: positions of its 3 rotation channels within channel_index, and the order."""
         names = self.skeleton.channel_names
         cols = [names[i] for i in np.asarray(self.channel_index)]

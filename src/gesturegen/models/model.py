@@ -10,6 +10,7 @@ which generation samples (the paper's "pseudo-random" correlations).
 
 from __future__ import annotations
 
+import functools
 import os
 from pathlib import Path
 
@@ -120,7 +121,7 @@ class GestureModel:
         names = self.skeleton.channel_names
         return [names[i] for i in self.channel_index]
 
-    @property
+    @functools.cached_property
     def codec(self):
         """Arm channels (degrees) <-> the features the stack models
         (:class:`~gesturegen.data.representation.ArmCodec`; ``corpus_config["representation"]``)."""
