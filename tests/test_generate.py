@@ -214,21 +214,17 @@ def test_cli_errors_are_one_line_and_leave_outputs_alone(model_dir, speech, tmp_
         args[1] = str(fake)
     elif case == "bad_correlation":
         args += ["--correlation", "2"]
-    with pytest.raises(SystemExit) if case == "bad_correlation" else _nothing():
-        code = main(args)
-        assert code == 2
+    if case == "bad_correlation":                   # argparse refuses it before the command runs
+        with pytest.raises(SystemExit) as info:
+            main(args)
+        assert info.value.code == 2
+    else:
+        assert main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: ")
     assert out.read_text() == "existing"
     assert not (tmp_path / "x.txt").exists()
 
-
-class _nothing:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
 
 
 def test_shipped_model_generates_without_training_data(tmp_path, capsys):
