@@ -273,3 +273,27 @@ def test_mismatched_falls_back_to_training_segments_without_bvh(synthetic, tmp_p
     res = evaluate(moved, None, n_clips=3, clip_s=(2, 3), n_boot=50, progress=False)
     assert any("training segments" in n for n in res["notes"])
     assert np.isfinite(res["whole"][0]["conditions"]["mismatched"]["speed_std_cm_s"])
+
+
+def test_wholly_held_out_file_takes_mismatched_motion_from_another_recording(synthetic, tmp_path):
+    """`prepare --holdout-files` holds out whole files: their mismatched motion comes from
+    another recording (the same speaker's other take), not from the held-out file itself."""
+    from dataclasses import replace
+
+    c, values = synthetic["corpus"], synthetic["values"]
+    cut = N_TOTAL - HOLDOUT
+    audio, sr = sf.read(c.recordings[0].audio_path)
+    held_wav, held_bvh = tmp_path / "take2.wav", tmp_path / "take2.bvh"
+    sf.write(held_wav, audio[int(cut / FPS * sr):], sr)
+    write_bvh(held_bvh, Motion(_skeleton(), values[cut:], 1.0 / FPS))
+    hold = replace(c.holdout_segments()[0], recording="take2", start_frame=0)
+    split = replace(c, segments=c.train_segments() + [hold],
+                    recordings=[replace(c.recordings[0], n_frames=cut, seconds_holdout=0.0),
+                                Recording("take2", str(held_bvh), str(held_wav), HOLDOUT, 0.0, HOLDOUT / FPS)])
+    res = evaluate(split, None, n_clips=4, clip_s=(2, 3), n_boot=50, seed=1, progress=False)
+    assert any(n == "mismatched: source BVH spk.bvh" for n in res["notes"]), res["notes"]
+    whole = res["whole"][0]["conditions"]
+    assert whole["original"]["sync_r"] > whole["mismatched"]["sync_r"] + 0.3
+    # the whole source is outside every held-out part: its clips are real training-take motion
+    np.testing.assert_allclose(whole["original"]["hellinger_speed"], 0.0, atol=1e-12)
+    assert whole["mismatched"]["hellinger_speed"] > 0.0

@@ -182,12 +182,18 @@ def _stretches(corpus, model, *, seed: int, gibbs_steps: int, progress: bool) ->
                                           f"the corpus has {skel.n_channels} at {fps:g} fps — evaluate a "
                                           "model trained on this corpus")
             values["generated"] = _fit_length(np.asarray(gen.values, dtype=np.float64), n)
-        src, exclude, src_name = _mismatch_source(corpus, rec, cache)
-        try:
-            m0 = B.mismatched_start(src.shape[0], n, exclude=exclude)
-        except ValueError:
-            raise CorpusError(rec.bvh_path, f"no {n / fps:.1f} s of {rec.stem} outside the held-out "
-                                            "part for the mismatched condition") from None
+        # the same recording outside its held-out part, else (a wholly held-out file, as
+        # `prepare --holdout-files` makes) the other recordings in name order
+        for source in [rec] + sorted((r for r in corpus.recordings if r.stem != rec.stem), key=lambda r: r.stem):
+            src, exclude, src_name = _mismatch_source(corpus, source, cache)
+            try:
+                m0 = B.mismatched_start(src.shape[0], n, exclude=exclude)
+                break
+            except ValueError:
+                continue
+        else:
+            raise CorpusError(rec.bvh_path, f"no {n / fps:.1f} s of real motion outside the held-out "
+                                            "parts for the mismatched condition") from None
         values["mismatched"] = src[m0: m0 + n]
         out.append({"segment": k, "recording": seg.recording, "start_frame": int(seg.start_frame),
                     "n_frames": n, "intensity_db": np.asarray(pros.intensity_db, dtype=np.float64),
