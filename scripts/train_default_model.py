@@ -27,7 +27,7 @@ QUALITY_SEEDS = (0, 1, 2)
 
 def main(argv=None) -> int:
     from gesturegen.data.prepare import prepare
-    from gesturegen.evaluation.quality import format_quality, holdout_quality, one_step_prediction
+    from gesturegen.evaluation.quality import format_one_step, format_quality, holdout_quality, one_step_prediction
     from gesturegen.models import load_config, train
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -59,9 +59,8 @@ def main(argv=None) -> int:
     model.save(args.out)
     print(f"training: {seconds:.0f} s; final reconstruction error CRBM "
           f"{model.training['crbm_recon_error'][-1]:.4f}, FCRBM {model.training['fcrbm_recon_error'][-1]:.6f}")
-    print(f"held-out one-step MSE (normalised, {one_step['frames']} frames): CRBM {one_step['crbm']:.4f}, "
-          f"repeat last frame {one_step['repeat_last_frame']:.4f}, linear AR({one_step['order']}) "
-          f"{one_step['linear_ar']:.4f}")
+    print(f"one-step prediction MSE (normalised units, order {one_step['order']}):")
+    print(format_one_step(one_step))
     print(format_quality(quality))
     print(f"model written to {args.out}")
     return 0

@@ -115,6 +115,13 @@ def one_step_prediction(corpus, model, *, steps: int = 30) -> dict:
     autoregressive model of the same order n fitted by least squares (with a bias) on the
     training segments' windows. Errors are mean squared errors per channel in normalised
     units (1.0 = the training variance).
+
+    Two more numbers say why a CRBM may lose out of sample: ``crbm_reconstruction``, the
+    error of the CRBM's mean-field reconstruction of the true frame itself (hidden
+    probabilities given the frame and its past, then the visible mean) — a floor for any
+    prediction passing through the hidden units, large when the held-out poses lie outside
+    what the training frames taught them — and ``train``, the same errors on the training
+    windows (in-sample).
     """
     from ..models.crbm import history_windows
 
@@ -131,15 +138,31 @@ def one_step_prediction(corpus, model, *, steps: int = 30) -> dict:
         return np.concatenate(vs), np.concatenate(ps)
 
     v_tr, p_tr = windows(corpus.train_segments())
-    v_ho, p_ho = windows(corpus.holdout_segments())
     design = np.hstack([p_tr, np.ones((p_tr.shape[0], 1))])
     coef, *_ = np.linalg.lstsq(design, v_tr, rcond=None)
-    linear = np.hstack([p_ho, np.ones((p_ho.shape[0], 1))]) @ coef
-    pred = crbm.predict(p_ho.astype(crbm.dtype), steps=steps).astype(np.float64)
-    last = p_ho[:, -v_ho.shape[1]:]
 
-    def mse(x):
-        return float(np.mean((x - v_ho) ** 2))
+    def errors(v, past):
+        p32 = past.astype(crbm.dtype)
+        pred = crbm.predict(p32, steps=steps).astype(np.float64)
+        recon = crbm.visible_mean(crbm.hidden_probs(v.astype(crbm.dtype), p32), p32).astype(np.float64)
+        linear = np.hstack([past, np.ones((past.shape[0], 1))]) @ coef
 
-    return {"frames": int(v_ho.shape[0]), "order": int(n), "crbm": mse(pred),
-            "repeat_last_frame": mse(last), "linear_ar": mse(linear)}
+        def mse(x):
+            return float(np.mean((x - v) ** 2))
+
+        return {"frames": int(v.shape[0]), "crbm": mse(pred), "repeat_last_frame": mse(past[:, -v.shape[1]:]),
+                "linear_ar": mse(linear), "crbm_reconstruction": mse(recon)}
+
+    out = errors(*windows(corpus.holdout_segments()))
+    out.update(order=int(n), steps=int(steps), train=errors(v_tr, p_tr))
+    return out
+
+
+def format_one_step(one_step: dict) -> str:
+    """The one-step errors as a Markdown table (held out and in-sample)."""
+    lines = ["| frames | CRBM | repeat last frame | linear AR | CRBM reconstruction of the true frame |",
+             "| --- | --- | --- | --- | --- |"]
+    for name, r in (("held out", one_step), ("training (in-sample)", one_step["train"])):
+        lines.append(f"| {name}, {r['frames']} | {r['crbm']:.4f} | {r['repeat_last_frame']:.4f} | "
+                     f"{r['linear_ar']:.4f} | {r['crbm_reconstruction']:.4f} |")
+    return "\n".join(lines)
