@@ -231,6 +231,13 @@ def test_tiny_trained_model_end_to_end(synthetic, tmp_path):
     gen = res["whole"][0]["conditions"]["generated"]
     assert np.isfinite(gen["speed_std_cm_s"]) and np.isfinite(gen["hellinger_speed"])
     assert "generated_vs_mismatched" in res["tests"] and "generated_vs_original" in res["tests"]
+    # issue 4 / 8 checks travel with the report: three seeds and the one-step table
+    checks = res["model_checks"]
+    assert [r["seed"] for r in checks["quality"]["seeds"]] == [0, 1, 2]
+    assert checks["one_step"]["frames"] == HOLDOUT - model.stack.crbm.order
+    report = (tmp_path / "report" / "report.md").read_text()
+    assert "## Model checks" in report and f"{checks['one_step']['repeat_last_frame']:.4f}" in report
+    assert json.loads((tmp_path / "report" / "report.json").read_text())["model_checks"]["one_step"]["order"] == 2
 
 
 def test_default_model_end_to_end(tmp_path, zeggs_bvh):

@@ -224,6 +224,12 @@ def _draw_clips(stretches: list[dict], *, n_clips: int, clip_s: tuple[float, flo
     return clips
 
 
+def _is_gesture_model(model) -> bool:
+    from ..models.model import GestureModel
+
+    return isinstance(model, GestureModel)
+
+
 def evaluate(corpus, model=None, *, n_clips: int = N_CLIPS, clip_s: tuple[float, float] = CLIP_S,
              seed: int = 0, out_dir=None, gibbs_steps: int = 30, n_boot: int = S.N_BOOT,
              progress: bool = True, model_label: str | None = None) -> dict:
@@ -256,7 +262,10 @@ def evaluate(corpus, model=None, *, n_clips: int = N_CLIPS, clip_s: tuple[float,
 
     Returns
     -------
-    dict — the content of ``report.json`` (see :mod:`gesturegen.evaluation.report`).
+    dict — the content of ``report.json`` (see :mod:`gesturegen.evaluation.report`); for a
+    :class:`~gesturegen.models.GestureModel` also ``model_checks``: the whole-stretch quality
+    over seeds ``seed .. seed + 2`` (:func:`.quality.holdout_quality`) and the CRBM's one-step
+    prediction errors (:func:`.quality.one_step_prediction`).
     """
     lo_s, hi_s = (float(clip_s[0]), float(clip_s[1]))
     if not (0.0 < lo_s <= hi_s):
@@ -343,6 +352,14 @@ def evaluate(corpus, model=None, *, n_clips: int = N_CLIPS, clip_s: tuple[float,
         "whole": whole,
         "notes": notes + [f"mismatched: {s['mismatch_source']}" for s in stretches],
     }
+    if _is_gesture_model(model):
+        # the checks of issues 4 and 8 on this corpus: liveliness over three seeds and the
+        # bottom layer's one-step prediction against "repeat the last frame" and linear AR
+        from .quality import holdout_quality, one_step_prediction
+
+        result["model_checks"] = {
+            "quality": holdout_quality(corpus, model, seeds=(seed, seed + 1, seed + 2), gibbs_steps=gibbs_steps),
+            "one_step": one_step_prediction(corpus, model)}
     if out_dir is not None:
         from .report import write_report
 

@@ -123,7 +123,13 @@ def tests_table(result: dict) -> str:
 
 def format_table(result: dict) -> str:
     """The tables printed by ``gesturegen evaluate``."""
-    return whole_table(result) + "\n" + clip_table(result)
+    text = whole_table(result) + "\n" + clip_table(result)
+    if result.get("model_checks"):
+        from .quality import format_one_step, format_quality
+
+        text += ("\n" + format_quality(result["model_checks"]["quality"]) + "\n\n"
+                 + format_one_step(result["model_checks"]["one_step"]) + "\n")
+    return text
 
 
 def markdown(result: dict) -> str:
@@ -155,6 +161,23 @@ def markdown(result: dict) -> str:
         "- Clips overlap within the held-out speech, so the intervals and p-values describe these "
         "clips, not independent recordings.\n",
     ]
+    if result.get("model_checks"):
+        from .quality import format_one_step, format_quality
+
+        checks = result["model_checks"]
+        q = checks["quality"]
+        parts += ["## Model checks\n",
+                  f"Whole held-out speech, generated with seeds {', '.join(str(r['seed']) for r in q['seeds'])} "
+                  f"(smoothing {'on' if q['smooth'] else 'off'}, {q['gibbs_steps']} Gibbs steps). "
+                  "Outside range: share of arm feature values outside the training range of their channel; "
+                  "max excess: the largest excursion beyond it, in % of that range; max accel: the largest "
+                  "wrist acceleration over the smoothing threshold.\n",
+                  format_quality(q) + "\n",
+                  "One-step prediction of the bottom CRBM (mean squared error per channel, normalised "
+                  f"units, order {checks['one_step']['order']}): the CRBM's mean-field prediction against "
+                  "repeating the last frame and a least-squares linear autoregressive model of the same "
+                  "order; the last column is the CRBM's reconstruction of the true frame itself.\n",
+                  format_one_step(checks["one_step"]) + "\n"]
     if result.get("notes"):
         parts += ["## Notes\n", "".join(f"- {n}\n" for n in result["notes"])]
     parts += ["## Plots\n", "".join(f"- `{p}`\n" for p in PLOTS)]
