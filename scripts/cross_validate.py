@@ -1,0 +1,106 @@
+"""Measure training settings on validation folds inside the training part (never the test hold-out).
+
+    .venv/bin/python scripts/cross_validate.py [--data ../shared/data/zeggs] [--folds 4] [--fold-s 10]
+        [--holdout-s 20] [--representation expmap|euler] [--threshold-cm X] [--train-seeds 0 1]
+        [--gen-seeds 3] [--config CFG.toml] [--set KEY=VALUE ...] [--json OUT.json]
+
+Per fold (:mod:`gesturegen.evaluation.folds`): ``prepare`` with the fold's validation block
+held out, ``train`` with the settings, then issue 8's whole-stretch measures over
+``--gen-seeds`` generation seeds and issue 4's one-step prediction errors on the block. Prints
+one row per fold and training seed, and the means. This is how the defaults should be chosen:
+a single 10 s validation stretch disagreed with the test hold-out by 30 points of
+wrist-speed std.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+COLUMNS = ("r", "r_min", "std_pct", "hellinger", "max_excess_pct", "max_accel_ratio",
+           "one_step_crbm", "one_step_repeat", "one_step_linear", "original_r", "train_s")
+
+
+def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict) -> dict:
+    from gesturegen.data.prepare import prepare
+    from gesturegen.evaluation.quality import holdout_quality, one_step_prediction
+    from gesturegen.models import train
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        corpus = prepare(fold.data_dir, fold.data_dir.parent / f"corpus{fold.index}",
+                         holdout_files=fold.holdout_files, progress=False, **prepare_kw)
+    t0 = time.perf_counter()
+    model = train(corpus, cfg, seed=train_seed, progress=False)
+    seconds = time.perf_counter() - t0
+    q = holdout_quality(corpus, model, seeds=range(gen_seeds))
+    o = one_step_prediction(corpus, model)
+    rows, ref = q["seeds"], q["reference"]["original"]
+    return {"fold": fold.index, "train_seed": train_seed,
+            "r": float(np.mean([r["r"] for r in rows])), "r_min": float(min(r["r"] for r in rows)),
+            "std_pct": float(100 * np.mean([r["speed_std_cm_s"] for r in rows]) / ref["speed_std_cm_s"]),
+            "hellinger": float(np.mean([r["hellinger_speed"] for r in rows])),
+            "max_excess_pct": float(max(r["max_excess_pct"] for r in rows)),
+            "max_accel_ratio": float(max(r["max_accel_ratio"] for r in rows)),
+            "one_step_crbm": o["crbm"], "one_step_repeat": o["repeat_last_frame"], "one_step_linear": o["linear_ar"],
+            "original_r": ref["r"], "original_max_excess_pct": ref["max_excess_pct"], "train_s": seconds}
+
+
+def table(rows: list[dict]) -> str:
+    head = "| fold | train seed | " + " | ".join(COLUMNS) + " |"
+    lines = [head, "|" + " --- |" * (len(COLUMNS) + 2)]
+    for r in rows:
+        lines.append(f"| {r['fold']} | {r['train_seed']} | " + " | ".join(f"{r[c]:.3f}" for c in COLUMNS) + " |")
+    mean = {c: float(np.mean([r[c] for r in rows])) for c in COLUMNS}
+    lines.append("| mean | | " + " | ".join(f"{mean[c]:.3f}" for c in COLUMNS) + " |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    from gesturegen.evaluation.folds import write_folds
+    from gesturegen.models import load_config, parse_overrides
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", type=Path, default=REPO.parent / "shared" / "data" / "zeggs")
+    ap.add_argument("--folds", type=int, default=4)
+    ap.add_argument("--fold-s", type=float, default=10.0)
+    ap.add_argument("--holdout-s", type=float, default=20.0, help="test hold-out left out of every fold")
+    ap.add_argument("--representation", default="expmap", choices=("expmap", "euler"))
+    ap.add_argument("--threshold-cm", type=float, default=None, help="gesture threshold; default Otsu")
+    ap.add_argument("--train-seeds", type=int, nargs="+", default=[0])
+    ap.add_argument("--gen-seeds", type=int, default=3)
+    ap.add_argument("--config", type=Path, default=None)
+    ap.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--json", type=Path, default=None, help="write the rows and settings here")
+    args = ap.parse_args(argv)
+
+    cfg = load_config(args.config, overrides=parse_overrides(args.settings))
+    prepare_kw = {"representation": args.representation, "threshold_cm": args.threshold_cm}
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        folds = write_folds(args.data, tmp, n_folds=args.folds, fold_s=args.fold_s, holdout_s=args.holdout_s)
+        for fold in folds:
+            for seed in args.train_seeds:
+                rows.append(run_fold(fold, cfg=cfg, train_seed=seed, gen_seeds=args.gen_seeds, prepare_kw=prepare_kw))
+                blocks = ", ".join(f"{name} {a:.1f}-{b:.1f} s" for name, (a, b) in fold.blocks.items())
+                print(f"fold {fold.index} ({blocks}), train seed {seed}: r {rows[-1]['r']:.3f}, "
+                      f"std {rows[-1]['std_pct']:.0f} %, Hellinger {rows[-1]['hellinger']:.3f}", file=sys.stderr)
+    print(f"settings: {' '.join(args.settings) or 'defaults'}; representation {args.representation}; "
+          f"{args.gen_seeds} generation seeds per fold")
+    print(table(rows))
+    if args.json is not None:
+        args.json.write_text(json.dumps({"settings": args.settings, "config": cfg.to_dict(),
+                                         "representation": args.representation, "rows": rows}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,66 @@
+"""Validation folds inside the training part (``gesturegen.evaluation.folds``) on a synthetic
+12 s pair at 60 fps: the pieces are exact slices of the source, the test hold-out is in no
+fold, and ``prepare`` turns each fold into a corpus whose held-out part is the block."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+import soundfile as sf
+
+from _synthetic_pairs import SR, SRC_FPS, _write_pair
+from gesturegen.audio.load import load_audio
+from gesturegen.data.prepare import build_corpus
+from gesturegen.errors import ConfigError, CorpusError
+from gesturegen.evaluation.folds import write_folds
+from gesturegen.motion.bvh import read_bvh
+
+
+@pytest.fixture()
+def pair(tmp_path):
+    _write_pair(tmp_path / "data", "take", seed=4)
+    return tmp_path / "data"
+
+
+def test_pieces_are_exact_slices_and_skip_the_test_holdout(pair, tmp_path):
+    folds = write_folds(pair, tmp_path / "folds", n_folds=3, fold_s=3.0, holdout_s=3.0, min_piece_s=1.0)
+    src = read_bvh(pair / "take.bvh")
+    audio, _ = load_audio(pair / "take.wav")
+    # training part 9 s; blocks start at 0, 3 and 6 s
+    assert [f.blocks["take"] for f in folds] == [(0.0, 3.0), (3.0, 6.0), (6.0, 9.0)]
+    expected = [{"val": (0, 3), "post": (3, 9)}, {"pre": (0, 3), "val": (3, 6), "post": (6, 9)},
+                {"pre": (0, 6), "val": (6, 9)}]
+    for fold, pieces in zip(folds, expected):
+        assert fold.holdout_files == ("take__val",)
+        assert sorted(p.stem for p in fold.data_dir.glob("*.bvh")) == sorted(f"take__{k}" for k in pieces)
+        for piece, (a_s, b_s) in pieces.items():
+            a, b = int(a_s * SRC_FPS), int(b_s * SRC_FPS)
+            m = read_bvh(fold.data_dir / f"take__{piece}.bvh")
+            np.testing.assert_array_equal(m.values, src.values[a:b])
+            clip, sr = sf.read(fold.data_dir / f"take__{piece}.wav", dtype="float32")
+            assert sr == SR
+            np.testing.assert_allclose(clip, audio[a_s * SR: b_s * SR], atol=1e-4)   # 16-bit WAV
+    # nothing from the last 3 s (the test hold-out) is in any fold
+    assert max(b for f in folds for _, b in f.blocks.values()) == 9.0
+
+
+def test_a_fold_prepares_into_a_corpus_holding_out_its_block(pair, tmp_path):
+    fold = write_folds(pair, tmp_path / "folds", n_folds=2, fold_s=3.0, holdout_s=3.0, min_piece_s=1.0)[1]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        corpus = build_corpus(fold.data_dir, holdout_files=fold.holdout_files, threshold_cm=0.0, progress=False)
+    hold = corpus.holdout_segments()
+    assert [(s.recording, s.n_frames) for s in hold] == [("take__val", 90)]       # 3 s at 30 fps
+    assert {s.recording for s in corpus.train_segments()} == {"take__pre"}        # 0-6 s; no "post"
+
+
+@pytest.mark.parametrize("kw, err, match", [
+    ({"n_folds": 0}, ConfigError, "at least 1"),
+    ({"fold_s": 0.0}, ConfigError, "fold_s"),
+    ({"fold_s": 9.0, "holdout_s": 3.0}, CorpusError, "too short"),
+])
+def test_bad_settings(pair, tmp_path, kw, err, match):
+    with pytest.raises(err, match=match):
+        write_folds(pair, tmp_path / "folds", **kw)
