@@ -115,6 +115,21 @@ def test_cli_rejects_a_missing_corpus(tmp_path, capsys):
     assert "not a corpus folder" in capsys.readouterr().err
 
 
+def test_autoregressive_learning_rates_reach_only_their_parameters(corpus):
+    """``crbm.learning_rate_ar`` steps A only; ``fcrbm.learning_rate_ar`` the past -> visible
+    interaction (Av, Ap, Az) only: at 0 those stay at their initial values, the rest learns."""
+    frozen = tiny_config(crbm__epochs=3, fcrbm__epochs=3, crbm__learning_rate_ar=0.0, fcrbm__learning_rate_ar=0.0)
+    start = train(corpus, frozen.replace({"fcrbm.epochs": 0}), seed=3, progress=False)
+    start_c = train(corpus, frozen.replace({"crbm.epochs": 0, "fcrbm.epochs": 0}), seed=3, progress=False)
+    end = train(corpus, frozen, seed=3, progress=False)
+    np.testing.assert_array_equal(end.stack.crbm.params["A"], start_c.stack.crbm.params["A"])
+    assert not np.array_equal(end.stack.crbm.params["W"], start_c.stack.crbm.params["W"])
+    for name in ("Av", "Ap", "Az"):
+        np.testing.assert_array_equal(end.stack.fcrbm.params[name], start.stack.fcrbm.params[name])
+    for name in ("Wv", "Bp", "a"):
+        assert not np.array_equal(end.stack.fcrbm.params[name], start.stack.fcrbm.params[name])
+
+
 # ---------------------------------------------------------------------- reproducibility
 def test_seeded_training_is_reproducible(corpus):
     cfg = tiny_config(crbm__epochs=3, fcrbm__epochs=2)

@@ -66,6 +66,7 @@ class FCRBMConfig:
     epochs: int = 900              # passes over the training frames (prototype: 900 worked best)
     batch_size: int = 100          # frames per mini-batch
     learning_rate: float = 1e-3    # step for every parameter (1e-2 diverges on ZEGGS: three-way products)
+    learning_rate_ar: float = 1e-3  # step for the past -> visible interaction (Ap, Av, Az)
     momentum: float = 0.9          # momentum of all parameter updates
     weight_decay: float = 2e-4     # L2 on weight matrices only (never on biases)
     init_std: float = 0.01         # std of the initial factor weights; label gains start ~N(0, 1)
@@ -167,7 +168,7 @@ def _validate(cfg: TrainConfig) -> None:
                 raise ConfigError(f"{layer}.{name}", f"must be >= 1, got {getattr(c, name)}")
         if c.epochs < 0:
             raise ConfigError(f"{layer}.epochs", f"must be >= 0, got {c.epochs}")
-        for name in ("learning_rate", "weight_decay", "init_std") + (("learning_rate_ar", "sparsity_cost") if layer == "crbm" else ()):
+        for name in ("learning_rate", "weight_decay", "init_std") + ("learning_rate_ar",) + (("sparsity_cost",) if layer == "crbm" else ()):
             v = getattr(c, name)
             if not (v >= 0 and v < float("inf")):
                 raise ConfigError(f"{layer}.{name}", f"must be a finite number >= 0, got {v}")

@@ -35,6 +35,7 @@ from .crbm import softplus
 PARAM_NAMES = ("D", "d", "Wv", "Wh", "Wz", "Av", "Ap", "Az", "Bh", "Bp", "Bz", "Qv", "Qh", "a", "b")
 BIASES = ("d", "a", "b")      # no weight decay on these
 WEIGHTS = tuple(n for n in PARAM_NAMES if n not in BIASES)
+AUTOREGRESSIVE = ("Av", "Ap", "Az")   # the past -> visible interaction (its own learning rate)
 
 
 class Context(NamedTuple):

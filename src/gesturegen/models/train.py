@@ -31,7 +31,7 @@ from .._atomic import atomic_dir
 from ..errors import CorpusError, ModelError
 from .config import TrainConfig
 from .crbm import CRBM, WEIGHTS as CRBM_WEIGHTS, history_windows
-from .fcrbm import FCRBM, WEIGHTS as FCRBM_WEIGHTS
+from .fcrbm import AUTOREGRESSIVE as FCRBM_AUTOREGRESSIVE, FCRBM, WEIGHTS as FCRBM_WEIGHTS
 from .hfcrbm import HFCRBM
 from .model import GestureModel
 
@@ -113,6 +113,8 @@ def _crbm_epoch(layer: _Layer, v, past, cfg, rng) -> float:
 def _fcrbm_epoch(layer: _Layer, v, past, y, cfg, rng) -> float:
     fcrbm = layer.model
     lrs = {k: cfg.learning_rate for k in fcrbm.params}
+    for name in FCRBM_AUTOREGRESSIVE:
+        lrs[name] = cfg.learning_rate_ar
     N = v.shape[0]
     perm = rng.permutation(N)
     err = 0.0
