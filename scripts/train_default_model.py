@@ -2,11 +2,14 @@
 
     .venv/bin/python scripts/train_default_model.py [--data ../shared/data/zeggs] [--config CFG.toml]
                                                     [--out src/gesturegen/assets/default_model] [--seed 0]
+                                                    [--restarts 4]
 
 Steps: ``prepare`` with the last 20 s of the recording held out (frames 1465–2064 at
 30 fps, DATA.md's split: never used for training, normalisation, thresholds or correlation
-samples), ``train`` with the package's default settings (or ``--config`` / ``--set``), then issue 8's quality table over three seeds on the held-out
-speech (``gesturegen.evaluation.quality``). The table is printed and stored in the model's
+samples), ``train`` with the package's default settings (or ``--config`` / ``--set``) from
+``--restarts`` seeds, keeping the run whose motion on the training speech is closest to the
+real motion (:mod:`gesturegen.models.restarts`; no held-out data involved), then issue 8's
+quality table over three seeds on the held-out speech (``gesturegen.evaluation.quality``). The table is printed and stored in the model's
 ``model.json`` (``training.holdout_quality``) so the shipped numbers travel with the weights.
 The model inherits the data's licence: ZEGGS, CC BY-NC-ND 4.0 — non-commercial use only.
 """
@@ -23,18 +26,22 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 HOLDOUT_S = 20.0   # DATA.md: the last 20.0 s are held out
 QUALITY_SEEDS = (0, 1, 2)
+RESTARTS = 4        # runs compared on the training speech (gesturegen.models.restarts)
 
 
 def main(argv=None) -> int:
     from gesturegen.data.prepare import prepare
     from gesturegen.evaluation.quality import format_one_step, format_quality, holdout_quality, one_step_prediction
     from gesturegen.models import load_config, train
+    from gesturegen.models.restarts import train_restarts
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=REPO.parent / "shared" / "data" / "zeggs")
     ap.add_argument("--config", type=Path, default=None, help="training settings (TOML); default: the package defaults")
     ap.add_argument("--out", type=Path, default=REPO / "src" / "gesturegen" / "assets" / "default_model")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--restarts", type=int, default=RESTARTS,
+                    help=f"training runs (seeds SEED..SEED+N-1); the one most human on the training speech is kept (default {RESTARTS})")
     ap.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE")
     args = ap.parse_args(argv)
 
@@ -46,7 +53,10 @@ def main(argv=None) -> int:
             warnings.simplefilter("ignore")     # the pose-only BVH beside the pair has no audio
             corpus = prepare(args.data, Path(tmp) / "corpus", holdout_s=HOLDOUT_S, progress=False)
         t0 = time.perf_counter()
-        model = train(corpus, cfg, seed=args.seed, progress=True)
+        if args.restarts > 1:
+            model = train_restarts(corpus, cfg, seeds=range(args.seed, args.seed + args.restarts), progress=True)
+        else:
+            model = train(corpus, cfg, seed=args.seed, progress=True)
         seconds = time.perf_counter() - t0
         print(f"trained in {seconds:.0f} s", file=sys.stderr)
         quality = holdout_quality(corpus, model, seeds=QUALITY_SEEDS)
@@ -59,6 +69,10 @@ def main(argv=None) -> int:
     model.save(args.out)
     print(f"training: {seconds:.0f} s; final reconstruction error CRBM "
           f"{model.training['crbm_recon_error'][-1]:.4f}, FCRBM {model.training['fcrbm_recon_error'][-1]:.6f}")
+    for run in model.training.get("restarts", []):
+        print(f"run seed {run['seed']}: {run['seconds']:.0f} s; on the training speech wrist-speed std "
+              f"{100 * run['speed_std_ratio']:.0f} % of the real motion's, Hellinger {run['hellinger_speed']:.3f}"
+              f"{'  <- kept' if run['seed'] == model.training['seed'] else ''}")
     print(f"one-step prediction MSE (normalised units, order {one_step['order']}):")
     print(format_one_step(one_step))
     print(format_quality(quality))

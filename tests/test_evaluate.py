@@ -304,3 +304,61 @@ def test_wholly_held_out_file_takes_mismatched_motion_from_another_recording(syn
     # the whole source is outside every held-out part: its clips are real training-take motion
     np.testing.assert_allclose(whole["original"]["hellinger_speed"], 0.0, atol=1e-12)
     assert whole["mismatched"]["hellinger_speed"] > 0.0
+
+
+class _Replay:
+    """Returns, call by call, the training segments' own arms on the neutral body (or a frozen pose)."""
+
+    def __init__(self, corpus, *, frozen=False):
+        from gesturegen.generation.generate import merge_arms
+
+        self.frames = [merge_arms(corpus.arm_degrees(s.motion), channel_index=corpus.channel_index,
+                                  neutral_pose=corpus.neutral_pose) for s in corpus.train_segments()]
+        self.frozen, self.calls = frozen, 0
+
+    def generate(self, audio, *, sr=None, seed=None, gibbs_steps=30, **kw):
+        values = self.frames[self.calls].copy()
+        self.calls += 1
+        if self.frozen:
+            values[:] = values[0]
+        return Motion(_skeleton(), values, 1.0 / FPS)
+
+
+def test_training_check_known_answers(synthetic):
+    from gesturegen.evaluation.quality import training_check
+
+    c = synthetic["corpus"]
+    same = training_check(c, _Replay(c))
+    assert same["speed_std_ratio"] == pytest.approx(1.0, abs=1e-12)
+    assert same["hellinger_speed"] == pytest.approx(0.0, abs=1e-7)
+    assert same["frames"] == sum(s.n_frames for s in c.train_segments())
+    frozen = training_check(c, _Replay(c, frozen=True))
+    assert frozen["speed_std_ratio"] == pytest.approx(0.0, abs=1e-12)
+    # all its speeds fall in the first bin: H = sqrt(1 - sqrt(share of real speeds in that bin))
+    from gesturegen.evaluation import metrics as M
+    real = np.concatenate([M.wrist_speed(M.wrist_positions(Motion(_skeleton(), f, 1.0 / FPS), c.wrist_joints), fps=FPS)
+                           for f in _Replay(c).frames])
+    p0 = M.histogram(real, bin_edges=M.histogram_edges(real))[0]
+    assert frozen["hellinger_speed"] == pytest.approx(np.sqrt(1 - np.sqrt(p0)), rel=1e-9)
+
+
+def test_restarts_keep_the_run_most_human_on_the_training_speech(synthetic):
+    from gesturegen.evaluation.quality import training_check
+    from gesturegen.models import CRBMConfig, FCRBMConfig, TrainConfig, train
+    from gesturegen.models.restarts import train_restarts
+
+    cfg = TrainConfig(crbm=CRBMConfig(n_hidden=16, order=2, epochs=4, batch_size=50),
+                      fcrbm=FCRBMConfig(n_hidden=16, order=2, factors=8, features=4, epochs=4, batch_size=50))
+    c = synthetic["corpus"]
+    best = train_restarts(c, cfg, seeds=(4, 5, 6), progress=False)
+    runs = best.training["restarts"]
+    assert [r["seed"] for r in runs] == [4, 5, 6]
+    kept = min(runs, key=lambda r: r["hellinger_speed"])["seed"]
+    assert best.training["selected_seed"] == best.training["seed"] == kept
+    # the kept model is exactly that seed's run, and its recorded check is reproducible
+    alone = train(c, cfg, seed=kept, progress=False)
+    np.testing.assert_array_equal(alone.stack.fcrbm.params["Wv"], best.stack.fcrbm.params["Wv"])
+    assert training_check(c, alone)["hellinger_speed"] == pytest.approx(
+        next(r for r in runs if r["seed"] == kept)["hellinger_speed"], abs=1e-12)
+    with pytest.raises(ConfigError, match="repeat"):
+        train_restarts(c, cfg, seeds=(1, 1), progress=False)

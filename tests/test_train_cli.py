@@ -100,6 +100,8 @@ def test_cli_reads_a_toml_config(corpus_dir, tmp_path, capsys):
 @pytest.mark.parametrize("extra, match", [
     (["--set", "crbm.bogus=1"], "unknown setting"),
     (["--resume"], "no checkpoint"),
+    (["--restarts", "0"], "at least 1"),
+    (["--restarts", "2", "--resume"], "without --restarts"),
 ])
 def test_cli_errors_are_one_line_and_write_nothing(corpus_dir, tmp_path, capsys, extra, match):
     out = tmp_path / "model"
@@ -108,6 +110,25 @@ def test_cli_errors_are_one_line_and_write_nothing(corpus_dir, tmp_path, capsys,
     assert rc == 2
     assert err.startswith("error: ") and err.count("\n") == 1 and match in err
     assert not out.exists()
+
+
+def test_cli_restarts_keep_one_of_the_runs(tmp_path, capsys):
+    import warnings
+
+    from _synthetic_pairs import _write_pair
+    from gesturegen.data.prepare import prepare
+
+    _write_pair(tmp_path / "data", "take1", seed=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        prepare(tmp_path / "data", tmp_path / "corpus", threshold_cm=0.0, progress=False)
+    out = tmp_path / "model"
+    assert main(["train", str(tmp_path / "corpus"), "-o", str(out), "--quiet", "--seed", "7", "--restarts", "2"]
+                + _args(*SETS)) == 0
+    assert "kept seed" in capsys.readouterr().out
+    t = GestureModel.load(out).training
+    assert [r["seed"] for r in t["restarts"]] == [7, 8] and t["selected_seed"] in (7, 8)
+    assert not (tmp_path / "model.ckpt").exists()
 
 
 def test_cli_rejects_a_missing_corpus(tmp_path, capsys):

@@ -20,6 +20,10 @@ def register(sub) -> None:
     p.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE",
                    help="override one setting, e.g. crbm.epochs=300 (repeatable)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--restarts", type=int, default=1, metavar="N",
+                   help="train N times (seeds SEED .. SEED+N-1) and keep the run whose motion on the "
+                        "training speech is closest to the real motion (wrist-speed Hellinger); "
+                        "default 1. Restarted runs keep no checkpoint")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in MODEL.ckpt")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -41,14 +45,26 @@ def run(args) -> int:
         raise GestureGenError(out, f"cannot write: folder {str(parent)!r} does not exist or is not writable")
     if out.exists() and not out.is_dir():
         raise GestureGenError(out, "cannot write: a file of that name exists (expected a model folder)")
+    if args.restarts < 1:
+        raise GestureGenError("--restarts", f"must be at least 1, got {args.restarts}")
+    if args.restarts > 1 and args.resume:
+        raise GestureGenError("--resume", "continues one stopped run; use it without --restarts")
     config = load_config(args.config, overrides=parse_overrides(args.settings))
     corpus = Corpus.load(args.corpus)
     ckpt = checkpoint_path(out)
-    model: GestureModel = train(corpus, config, seed=args.seed, progress=not args.quiet,
-                                checkpoint_dir=ckpt, resume=args.resume)
+    if args.restarts > 1:
+        from ..models.restarts import train_restarts
+
+        model: GestureModel = train_restarts(corpus, config, seeds=range(args.seed, args.seed + args.restarts),
+                                             progress=not args.quiet)
+    else:
+        model = train(corpus, config, seed=args.seed, progress=not args.quiet,
+                      checkpoint_dir=ckpt, resume=args.resume)
     model.save(out)
     shutil.rmtree(ckpt, ignore_errors=True)
     t = model.training
+    if "restarts" in t:
+        print(f"kept seed {t['selected_seed']} of {len(t['restarts'])} runs")
     errors = ", ".join(f"{name} {t[f'{name}_recon_error'][-1]:.4g}" for name in ("crbm", "fcrbm")
                        if t[f"{name}_recon_error"])
     print(f"model written to {out} ({t['seconds']:.0f} s; final reconstruction error {errors or 'n/a'})")

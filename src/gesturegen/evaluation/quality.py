@@ -106,6 +106,50 @@ def format_quality(q: dict) -> str:
     return "\n".join(lines)
 
 
+def training_check(corpus, model, *, seed: int = 0, gibbs_steps: int = 30) -> dict:
+    """How human the model's motion is on its own training speech (no held-out data needed).
+
+    For every training segment: generate for that segment's speech (seed ``seed + k``,
+    smoothing on) and compare with the segment's real arm motion on the neutral body (as
+    generation places the arms): the ratio of summed-wrist-speed stds and the Hellinger
+    distance of the wrist-speed histograms (30 bins to the real motion's 99.5th percentile),
+    over all segments together. :func:`gesturegen.models.restarts.train_restarts` keeps the
+    training seed with the smallest distance.
+
+    Returns
+    -------
+    dict with ``speed_std_ratio``, ``hellinger_speed`` and ``frames``.
+    """
+    from ..audio.load import load_audio
+    from ..generation.generate import merge_arms
+    from ..motion.types import Motion
+
+    fps = float(corpus.fps)
+    recs = {r.stem: r for r in corpus.recordings}
+    audio = {}
+    real, made = [], []
+    for k, seg in enumerate(corpus.train_segments()):
+        rec = recs[seg.recording]
+        if rec.stem not in audio:
+            audio[rec.stem] = load_audio(rec.audio_path)
+        samples, sr = audio[rec.stem]
+        a = int(round(seg.start_frame / fps * sr))
+        clip = samples[a: a + int(round(seg.n_frames / fps * sr))]
+        gen = model.generate(clip, sr=sr, seed=int(seed) + k, gibbs_steps=gibbs_steps)
+        full = merge_arms(corpus.arm_degrees(seg.motion), channel_index=corpus.channel_index,
+                          neutral_pose=corpus.neutral_pose)
+        n = min(gen.n_frames, seg.n_frames)
+        real.append(M.wrist_speed(M.wrist_positions(Motion(corpus.skeleton, full[:n], 1.0 / fps),
+                                                    corpus.wrist_joints), fps=fps))
+        made.append(M.wrist_speed(M.wrist_positions(gen, corpus.wrist_joints)[:n], fps=fps))
+    real, made = np.concatenate(real), np.concatenate(made)
+    edges = M.histogram_edges(real)
+    return {"speed_std_ratio": float(made.sum(axis=1).std() / max(real.sum(axis=1).std(), 1e-12)),
+            "hellinger_speed": float(M.hellinger_distance(M.histogram(made, bin_edges=edges),
+                                                          M.histogram(real, bin_edges=edges))),
+            "frames": int(real.shape[0])}
+
+
 def one_step_prediction(corpus, model, *, steps: int = 30) -> dict:
     """Held-out one-step prediction error of the bottom CRBM against two references.
 

@@ -1,0 +1,54 @@
+"""Several training runs from different seeds; keep the one whose motion is most human on the
+training speech.
+
+On ZEGGS-sized data (27 s of gestures) the training seed moves the held-out results as much
+as any setting does: one run freezes into a nearly static pose on every speech, another
+jitters. Such runs are visible without held-out data, on the model's own training speech
+(:func:`gesturegen.evaluation.quality.training_check`). Measured on four validation folds
+inside the ZEGGS training part, four seeds each (``scripts/cross_validate.py``'s folds;
+closing note of the session that added this): the seed with the smallest training-speech
+Hellinger distance had validation Hellinger 0.25, wrist-speed std 75 % of the original's and
+r 0.26, against 0.33, 63 % and 0.20 for a seed drawn at random.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Sequence
+
+from ..errors import ConfigError
+from .config import TrainConfig
+from .model import GestureModel
+from .train import train
+
+
+def train_restarts(corpus, config: TrainConfig | None = None, *, seeds: Sequence[int], progress: bool = True,
+                   gibbs_steps: int = 30) -> GestureModel:
+    """Train once per seed and return the model with the smallest training-speech Hellinger distance.
+
+    The returned model's ``training`` records every run's check (``restarts``: seed,
+    ``speed_std_ratio``, ``hellinger_speed``, seconds) and ``selected_seed``. Ties keep the
+    earlier seed.
+    """
+    from ..evaluation.quality import training_check
+
+    seeds = [int(s) for s in seeds]
+    if not seeds:
+        raise ConfigError("restarts", "needs at least one seed")
+    if len(set(seeds)) != len(seeds):
+        raise ConfigError("restarts", f"seeds repeat: {seeds}")
+    best, runs = None, []
+    for i, seed in enumerate(seeds):
+        model = train(corpus, config, seed=seed, progress=progress)
+        check = training_check(corpus, model, gibbs_steps=gibbs_steps)
+        runs.append({"seed": seed, "seconds": model.training["seconds"], **check})
+        if progress:
+            print(f"run {i + 1}/{len(seeds)}, seed {seed}: on the training speech wrist-speed std "
+                  f"{100 * check['speed_std_ratio']:.0f} % of the real motion's, Hellinger "
+                  f"{check['hellinger_speed']:.3f}", file=sys.stderr)
+        if best is None or check["hellinger_speed"] < best[1]:
+            best = (model, check["hellinger_speed"])
+    model = best[0]
+    model.training["restarts"] = runs
+    model.training["selected_seed"] = model.training["seed"]
+    return model
