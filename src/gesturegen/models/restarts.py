@@ -8,7 +8,9 @@ jitters. Such runs are visible without held-out data, on the model's own trainin
 inside the ZEGGS training part, four seeds each (``scripts/cross_validate.py``'s folds;
 closing note of the session that added this): the seed with the smallest training-speech
 Hellinger distance had validation Hellinger 0.25, wrist-speed std 75 % of the original's and
-r 0.26, against 0.33, 63 % and 0.20 for a seed drawn at random. On the whole ZEGGS training
+r 0.26, against 0.33, 63 % and 0.20 for a seed drawn at random; with
+``fcrbm.learning_rate_ar=1e-4``, whose runs are all about as lively, it did not help (r 0.17
+against 0.28 at random, Hellinger 0.32 against 0.33). On the whole ZEGGS training
 part, four runs, the kept one was livelier on the unseen 20 s than the shipped single run
 (std 60–67 % against 41–58 %, Hellinger 0.22 against 0.25–0.30) but followed the speech
 less (r 0.23 / −0.10 / 0.42 against 0.60 / 0.10 / 0.42): the check sees liveliness, not
