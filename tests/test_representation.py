@@ -78,3 +78,42 @@ def test_expmap_needs_whole_joints():
         ArmCodec("expmap", sk, ci[:5])
     with pytest.raises(ConfigError, match="representation"):
         ArmCodec("quaternion", sk, ci)
+
+
+def test_align_keeps_the_rotations_and_continues_from_the_previous_frame():
+    sk, ci = _skeleton()
+    codec = ArmCodec("expmap", sk, ci)
+    # joint 0 turns about z just past 180 degrees: its pieces can start on either side
+    prev = np.array([0.0, 0.0, np.radians(175.0), 0.1, 0.2, 0.3])
+    angles = np.radians(np.linspace(-178.0, -170.0, 8))        # 182 .. 190 degrees, written the short way
+    piece = np.zeros((8, 6))
+    piece[:, 2] = angles
+    piece[:, 3:] = [0.1, 0.2, 0.3]
+    out = codec.align(piece, prev)
+    np.testing.assert_allclose(exp_map_to_matrix(out[:, :3]), exp_map_to_matrix(piece[:, :3]), atol=1e-12)
+    np.testing.assert_allclose(out[:, 2], angles + 2 * np.pi)   # continues above pi
+    np.testing.assert_array_equal(out[:, 3:], piece[:, 3:])     # the other joint needed nothing
+    # Euler pieces move by whole turns
+    e = ArmCodec("euler", sk, ci)
+    shifted = e.align(np.full((4, 6), 370.0), np.zeros(6))
+    np.testing.assert_allclose(shifted, 10.0)
+
+
+def test_crossfaded_exponential_maps_do_not_swing_through_zero():
+    from gesturegen.evaluation import baselines as B
+
+    sk, ci = _skeleton()
+    codec = ArmCodec("expmap", sk, ci)
+    hop, x = 10, 4
+    a = np.zeros((40, 6))
+    a[:, 2] = np.radians(176.0)
+    b = np.zeros((40, 6))
+    b[:, 2] = np.radians(-176.0)      # 184 degrees: 8 degrees further, written the other way round
+    sel = np.array([[0, 0], [1, 0]])
+    plain = B.concatenate_segments([a, b], sel, n_frames=2 * hop, hop=hop, crossfade_frames=x,
+                                   align=lambda piece, prev: piece)
+    aligned = B.concatenate_segments([a, b], sel, n_frames=2 * hop, hop=hop, crossfade_frames=x, align=codec.align)
+    assert np.abs(plain[:, 2]).min() < np.radians(110)        # a naive blend passes far from both poses
+    angle = np.degrees(np.abs(aligned[:, 2]))
+    assert angle.min() >= 176.0 - 1e-9 and angle.max() <= 184.0 + 1e-9
+    assert np.abs(np.diff(aligned[:, 2])).max() <= np.radians(8.0) / (x + 1) + 1e-12

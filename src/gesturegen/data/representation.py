@@ -152,6 +152,24 @@ class ArmCodec:
             out[..., idx] = r[..., j, :]
         return out
 
+    def align(self, features: np.ndarray, previous: np.ndarray) -> np.ndarray:
+        """The same rotations as ``features`` (T, D), written to continue from the frame ``previous`` (D,).
+
+        Pieces of different recordings can describe one rotation with different numbers:
+        Euler channels by whole turns (each channel of the piece is shifted by the multiple of
+        360° that starts it nearest ``previous``), exponential maps near 180° by the two
+        equivalent vectors (each frame keeps the one nearest the frame before). Blending
+        aligned pieces never passes through an unrelated pose.
+        """
+        f = np.asarray(features, dtype=np.float64)
+        prev = np.asarray(previous, dtype=np.float64)
+        if self.representation == "euler":
+            return f - 360.0 * np.round((f[0] - prev) / 360.0)
+        out = f.copy()
+        for idx, _ in self._groups():
+            out[:, idx] = continuous_exp_map(np.concatenate([prev[None, idx], f[:, idx]]))[1:]
+        return out
+
     def decode(self, features: np.ndarray, *, reference_deg: np.ndarray | None = None) -> np.ndarray:
         """Features (T, D) -> arm channels (T, C) in degrees, continuous over time.
 

@@ -17,6 +17,8 @@ neutral pose for every other channel, as the generator does for its own output.
 
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 
 
@@ -122,19 +124,27 @@ def select_segments(query: np.ndarray, database: list[np.ndarray], *, fps: float
     return np.stack([seg_ids[best], starts[best]], axis=1)
 
 
+def whole_turns(piece: np.ndarray, previous: np.ndarray) -> np.ndarray:
+    """Euler degrees: shift each channel of ``piece`` by whole turns to start nearest ``previous``."""
+    return piece - 360.0 * np.round((piece[0] - previous) / 360.0)
+
+
 def concatenate_segments(motions: list[np.ndarray], selection: np.ndarray, *, n_frames: int,
-                         hop: int, crossfade_frames: int = CROSSFADE_FRAMES) -> np.ndarray:
-    """Join the selected motion pieces with linear crossfades of the Euler values.
+                         hop: int, crossfade_frames: int = CROSSFADE_FRAMES,
+                         align: Callable[[np.ndarray, np.ndarray], np.ndarray] = whole_turns) -> np.ndarray:
+    """Join the selected motion pieces with linear crossfades of their values.
 
     Step c writes motion[j : j + hop + X] of its segment at output frames [c·hop, c·hop + hop + X)
     (X = crossfade_frames); its first X frames are blended with the previous step's last X
-    frames, weight of the new piece (k + 1) / (X + 1) for k = 0 … X − 1. Before blending, each
-    channel of the new piece is shifted by a whole number of turns (360°) to start nearest the
-    previous piece, so that unwrapped Euler values never blend across a full turn.
+    frames, weight of the new piece (k + 1) / (X + 1) for k = 0 … X − 1. Before blending, the
+    new piece is rewritten by ``align(piece, previous_frame)`` to continue from the output so
+    far: for Euler degrees (the default) each channel moves by whole turns, so unwrapped values
+    never blend across a full turn; a corpus passes its codec's :meth:`ArmCodec.align`, which
+    also handles exponential maps.
 
     Returns
     -------
-    np.ndarray [shape=(n_frames, C)], degrees
+    np.ndarray [shape=(n_frames, C)], in the motions' units
     """
     x = int(crossfade_frames)
     if x > hop:
@@ -149,7 +159,7 @@ def concatenate_segments(motions: list[np.ndarray], selection: np.ndarray, *, n_
             out[o: o + hop + x] = piece
             continue
         prev = out[o: o + x]
-        piece = piece - 360.0 * np.round((piece[0] - prev[0]) / 360.0)
+        piece = align(piece, prev[0])
         out[o: o + x] = (1.0 - alpha) * prev + alpha * piece[:x]
         out[o + x: o + hop + x] = piece[x:]
     return out[:n_frames]
@@ -158,7 +168,8 @@ def concatenate_segments(motions: list[np.ndarray], selection: np.ndarray, *, n_
 def segment_selection(query: np.ndarray, database_prosody: list[np.ndarray],
                       database_motion: list[np.ndarray], *, fps: float,
                       window_s: float = SELECTION_WINDOW_S, hop_s: float = SELECTION_HOP_S,
-                      crossfade_frames: int = CROSSFADE_FRAMES) -> np.ndarray:
+                      crossfade_frames: int = CROSSFADE_FRAMES,
+                      align: Callable[[np.ndarray, np.ndarray], np.ndarray] = whole_turns) -> np.ndarray:
     """The segment-selection baseline: arm motion for new speech from nearest-prosody training windows.
 
     Parameters
@@ -166,14 +177,17 @@ def segment_selection(query: np.ndarray, database_prosody: list[np.ndarray],
     query : np.ndarray [shape=(n, 2)], pitch' and intensity' of the new speech per frame
     database_prosody : list of np.ndarray [shape=(n_i, 2)], the same for each training segment
     database_motion : list of np.ndarray [shape=(n_i, C)], the training segments' arm channels
+        (Euler degrees, or a corpus's features with that corpus's ``codec.align``)
     fps : float
+    align : callable(piece, previous_frame) -> piece, see :func:`concatenate_segments`
 
     Returns
     -------
-    np.ndarray [shape=(n, C)], degrees — see :func:`select_segments`, :func:`concatenate_segments`
+    np.ndarray [shape=(n, C)], in the motions' units — see :func:`select_segments`,
+    :func:`concatenate_segments`
     """
     hop = max(1, int(round(hop_s * fps)))
     sel = select_segments(query, database_prosody, fps=fps, window_s=window_s, hop_s=hop_s,
                           crossfade_frames=crossfade_frames)
     return concatenate_segments(database_motion, sel, n_frames=np.asarray(query).shape[0], hop=hop,
-                                crossfade_frames=crossfade_frames)
+                                crossfade_frames=crossfade_frames, align=align)

@@ -168,7 +168,7 @@ def _stretches(corpus, model, *, seed: int, gibbs_steps: int, progress: bool) ->
         query = B.prosody_tracks(seg.labels, label_window=corpus.label_window)
         try:
             # selected in the corpus's feature space (crossfades there), then back to degrees
-            chosen = B.segment_selection(query, db_pros, db_mot, fps=fps)
+            chosen = B.segment_selection(query, db_pros, db_mot, fps=fps, align=corpus.codec.align)
             values["segment_selection"] = arms_on_body(corpus.arm_degrees(chosen))
         except ValueError as exc:
             notes.append(f"segment selection left out: {exc}")
