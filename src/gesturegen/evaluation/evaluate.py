@@ -65,11 +65,19 @@ def _prosody_config(corpus):
         raise CorpusError("corpus.json", f"prosody settings are invalid ({exc.message}); prepare again") from None
 
 
-def _audio_span(recording, start_frame: int, n_frames: int, fps: float):
-    """Samples of ``recording``'s audio from start_frame / fps for n_frames / fps s, and sr."""
+def _audio_span(recording, start_frame: int, n_frames: int, fps: float, *, cache: dict | None = None):
+    """Samples of ``recording``'s audio from start_frame / fps for n_frames / fps s, and sr.
+
+    ``cache`` (audio path -> (samples, sr)) keeps each file decoded once across calls.
+    """
     from ..audio.load import load_audio
 
-    samples, sr = load_audio(recording.audio_path)
+    if cache is None:
+        samples, sr = load_audio(recording.audio_path)
+    else:
+        if recording.audio_path not in cache:
+            cache[recording.audio_path] = load_audio(recording.audio_path)
+        samples, sr = cache[recording.audio_path]
     a = int(round(start_frame / fps * sr))
     b = a + int(round(n_frames / fps * sr))
     if a >= samples.shape[0]:
@@ -108,8 +116,10 @@ def _mismatch_source(corpus, recording, cache: dict) -> tuple[np.ndarray, list, 
                                                   "and the recording has no training segments") from None
         arms = np.concatenate(train)
         full = merge_arms(arms, channel_index=corpus.channel_index, neutral_pose=corpus.neutral_pose)
-        out = (full, [], f"training segments of {recording.stem} (arms on the neutral body; BVH unreadable: "
-                         f"{exc.message})")
+        # the segments are not contiguous: no mismatched part may straddle a seam between them
+        seams = [(int(b), int(b)) for b in np.cumsum([t.shape[0] for t in train])[:-1]]
+        out = (full, seams, f"training segments of {recording.stem} (arms on the neutral body; BVH unreadable: "
+                            f"{exc.message})")
     cache[recording.stem] = out
     return out
 
@@ -145,7 +155,7 @@ def _stretches(corpus, model, *, seed: int, gibbs_steps: int, progress: bool) ->
     db_pros = [B.prosody_tracks(s.labels, label_window=corpus.label_window) for s in train]
     db_mot = [s.motion for s in train]
     pcfg = _prosody_config(corpus)
-    cache, notes, out = {}, [], []
+    cache, audio_cache, notes, out = {}, {}, [], []
 
     def wpos(values):
         return M.wrist_positions(Motion(skel, values, 1.0 / fps), wrists)
@@ -159,7 +169,7 @@ def _stretches(corpus, model, *, seed: int, gibbs_steps: int, progress: bool) ->
         if seg.recording not in recs:
             raise CorpusError(seg.recording, "held-out segment names a recording the corpus does not list")
         rec, n = recs[seg.recording], seg.n_frames
-        audio, sr = _audio_span(rec, seg.start_frame, n, fps)
+        audio, sr = _audio_span(rec, seg.start_frame, n, fps, cache=audio_cache)
         pros = extract_prosody(audio, sr=sr, fps=fps, config=pcfg, n_frames=n)
         values = {"original": np.asarray(seg.full_motion, dtype=np.float64),
                   "neutral": arms_on_body(B.neutral_arms(n, channel_index=corpus.channel_index,
@@ -196,7 +206,8 @@ def _stretches(corpus, model, *, seed: int, gibbs_steps: int, progress: bool) ->
                                             "parts for the mismatched condition") from None
         values["mismatched"] = src[m0: m0 + n]
         out.append({"segment": k, "recording": seg.recording, "start_frame": int(seg.start_frame),
-                    "n_frames": n, "intensity_db": np.asarray(pros.intensity_db, dtype=np.float64),
+                    "n_frames": n, "audio": (audio, sr),
+                    "intensity_db": np.asarray(pros.intensity_db, dtype=np.float64),
                     "positions": {c: wpos(v) for c, v in values.items()},
                     "mismatch_positions": wpos(src), "mismatch_exclude": exclude,
                     "mismatch_source": src_name, "mismatch_whole_start": m0})
@@ -358,7 +369,8 @@ def evaluate(corpus, model=None, *, n_clips: int = N_CLIPS, clip_s: tuple[float,
         from .quality import holdout_quality, one_step_prediction
 
         result["model_checks"] = {
-            "quality": holdout_quality(corpus, model, seeds=(seed, seed + 1, seed + 2), gibbs_steps=gibbs_steps),
+            "quality": holdout_quality(corpus, model, seeds=(seed, seed + 1, seed + 2), gibbs_steps=gibbs_steps,
+                                       stretches=stretches),
             "one_step": one_step_prediction(corpus, model)}
     if out_dir is not None:
         from .report import write_report

@@ -34,8 +34,12 @@ def _row(res: dict) -> dict:
 
 
 def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = 30, smooth: bool = True,
-                    correlation="sample") -> dict:
+                    correlation="sample", stretches: list[dict] | None = None) -> dict:
     """Measure ``model`` on ``corpus``'s held-out speech for each seed.
+
+    ``stretches``: the held-out stretches :func:`gesturegen.evaluation.evaluate.evaluate` has
+    already built for this corpus (speech, prosody, reference motions), so they are not built
+    again.
 
     Returns
     -------
@@ -45,8 +49,8 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = 30, sm
     ``max_accel_ratio``).
     """
     fps = float(corpus.fps)
-    stretches, _ = _stretches(corpus, None, seed=0, gibbs_steps=gibbs_steps, progress=False)
-    recs = {r.stem: r for r in corpus.recordings}
+    if stretches is None:
+        stretches, _ = _stretches(corpus, None, seed=0, gibbs_steps=gibbs_steps, progress=False)
     orig_all = np.concatenate([s["positions"]["original"] for s in stretches])
     kw = {"fps": fps, "speed_edges": M.histogram_edges(M.wrist_speed(orig_all, fps=fps)),
           "accel_edges": M.histogram_edges(M.wrist_acceleration(orig_all, fps=fps))}
@@ -70,12 +74,10 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = 30, sm
 
     per_seed = []
     cols = np.asarray(model.channel_index)
-    # the speech of every held-out stretch, read once for all seeds
-    speech = [_audio_span(recs[seg.recording], seg.start_frame, seg.n_frames, fps)
-              for seg in corpus.holdout_segments()]
     for seed in seeds:
         rows, arms_all, acc_max = [], [], 0.0
-        for k, (st, (audio, sr)) in enumerate(zip(stretches, speech)):
+        for k, st in enumerate(stretches):
+            audio, sr = st["audio"]
             gen = model.generate(audio, sr=sr, seed=int(seed) + k, gibbs_steps=gibbs_steps,
                                  smooth=smooth, correlation=correlation)
             n = min(gen.n_frames, st["n_frames"])
@@ -106,7 +108,26 @@ def format_quality(q: dict) -> str:
     return "\n".join(lines)
 
 
-def training_check(corpus, model, *, seed: int = 0, gibbs_steps: int = 30) -> dict:
+def training_reference(corpus) -> dict:
+    """What :func:`training_check` compares a model with, independent of the model: the speech
+    of every training segment and the wrist positions of its real arm motion on the neutral
+    body (as generation places the arms), with the speed-histogram bins they set."""
+    from ..generation.generate import merge_arms
+    from ..motion.types import Motion
+
+    fps = float(corpus.fps)
+    recs = {r.stem: r for r in corpus.recordings}
+    cache, speech, real = {}, [], []
+    for seg in corpus.train_segments():
+        speech.append(_audio_span(recs[seg.recording], seg.start_frame, seg.n_frames, fps, cache=cache))
+        full = merge_arms(corpus.arm_degrees(seg.motion), channel_index=corpus.channel_index,
+                          neutral_pose=corpus.neutral_pose)
+        real.append(M.wrist_positions(Motion(corpus.skeleton, full, 1.0 / fps), corpus.wrist_joints))
+    edges = M.histogram_edges(np.concatenate([M.wrist_speed(p, fps=fps) for p in real]))
+    return {"speech": speech, "real_positions": real, "edges": edges}
+
+
+def training_check(corpus, model, *, seed: int = 0, gibbs_steps: int = 30, reference: dict | None = None) -> dict:
     """How human the model's motion is on its own training speech (no held-out data needed).
 
     For every training segment: generate for that segment's speech (seed ``seed + k``,
@@ -114,36 +135,23 @@ def training_check(corpus, model, *, seed: int = 0, gibbs_steps: int = 30) -> di
     generation places the arms): the ratio of summed-wrist-speed stds and the Hellinger
     distance of the wrist-speed histograms (30 bins to the real motion's 99.5th percentile),
     over all segments together. :func:`gesturegen.models.restarts.train_restarts` keeps the
-    training seed with the smallest distance.
+    training seed with the smallest distance. ``reference``: :func:`training_reference` of the
+    corpus, when several models are checked against it.
 
     Returns
     -------
     dict with ``speed_std_ratio``, ``hellinger_speed`` and ``frames``.
     """
-    from ..audio.load import load_audio
-    from ..generation.generate import merge_arms
-    from ..motion.types import Motion
-
+    ref = training_reference(corpus) if reference is None else reference
     fps = float(corpus.fps)
-    recs = {r.stem: r for r in corpus.recordings}
-    audio = {}
     real, made = [], []
-    for k, seg in enumerate(corpus.train_segments()):
-        rec = recs[seg.recording]
-        if rec.stem not in audio:
-            audio[rec.stem] = load_audio(rec.audio_path)
-        samples, sr = audio[rec.stem]
-        a = int(round(seg.start_frame / fps * sr))
-        clip = samples[a: a + int(round(seg.n_frames / fps * sr))]
+    for k, ((clip, sr), pos) in enumerate(zip(ref["speech"], ref["real_positions"])):
         gen = model.generate(clip, sr=sr, seed=int(seed) + k, gibbs_steps=gibbs_steps)
-        full = merge_arms(corpus.arm_degrees(seg.motion), channel_index=corpus.channel_index,
-                          neutral_pose=corpus.neutral_pose)
-        n = min(gen.n_frames, seg.n_frames)
-        real.append(M.wrist_speed(M.wrist_positions(Motion(corpus.skeleton, full[:n], 1.0 / fps),
-                                                    corpus.wrist_joints), fps=fps))
+        n = min(gen.n_frames, pos.shape[0])
+        real.append(M.wrist_speed(pos[:n], fps=fps))
         made.append(M.wrist_speed(M.wrist_positions(gen, corpus.wrist_joints)[:n], fps=fps))
     real, made = np.concatenate(real), np.concatenate(made)
-    edges = M.histogram_edges(real)
+    edges = ref["edges"]
     return {"speed_std_ratio": float(made.sum(axis=1).std() / max(real.sum(axis=1).std(), 1e-12)),
             "hellinger_speed": float(M.hellinger_distance(M.histogram(made, bin_edges=edges),
                                                           M.histogram(real, bin_edges=edges))),

@@ -36,17 +36,18 @@ def train_restarts(corpus, config: TrainConfig | None = None, *, seeds: Sequence
     ``speed_std_ratio``, ``hellinger_speed``, seconds) and ``selected_seed``. Ties keep the
     earlier seed.
     """
-    from ..evaluation.quality import training_check
+    from ..evaluation.quality import training_check, training_reference
 
     seeds = [int(s) for s in seeds]
     if not seeds:
         raise ConfigError("restarts", "needs at least one seed")
     if len(set(seeds)) != len(seeds):
         raise ConfigError("restarts", f"seeds repeat: {seeds}")
+    reference = training_reference(corpus)       # the same for every run
     best, runs = None, []
     for i, seed in enumerate(seeds):
         model = train(corpus, config, seed=seed, progress=progress)
-        check = training_check(corpus, model, gibbs_steps=gibbs_steps)
+        check = training_check(corpus, model, gibbs_steps=gibbs_steps, reference=reference)
         runs.append({"seed": seed, "seconds": model.training["seconds"], **check})
         if progress:
             print(f"run {i + 1}/{len(seeds)}, seed {seed}: on the training speech wrist-speed std "
