@@ -217,7 +217,10 @@ def main(argv=None) -> int:
               do_train=not args.no_train, reps=args.reps)
     _print(res)
     if args.json:
-        args.json.write_text(json.dumps(res, indent=1))
+        from gesturegen._atomic import atomic_open
+
+        with atomic_open(args.json) as f:
+            json.dump(res, f, indent=1)
     return 0
 
 

@@ -16,6 +16,7 @@ import numpy as np
 
 from .._atomic import atomic_path
 from ..errors import ConfigError
+from ..motion.kinematics import joint_positions
 from .prosody import Prosody, ProsodyConfig, extract_prosody
 
 __all__ = ["plot_prosody", "wrist_speed", "find_wrists", "DEFAULT_WRIST_PATTERN"]
@@ -67,7 +68,7 @@ def wrist_speed(motion, *, pattern: str = DEFAULT_WRIST_PATTERN) -> tuple[np.nda
     times = np.arange(n) * motion.frame_time
     if n < 2:
         return times, np.zeros(n)
-    gpos = motion.world_positions()[:, joints]                     # (F, W, 3)
+    gpos = joint_positions(motion.skeleton, motion.values, joints)   # (F, W, 3), only their chains
     vel = np.gradient(gpos, motion.frame_time, axis=0)             # (F, W, 3)
     return times, np.linalg.norm(vel, axis=-1).sum(axis=1)
 

@@ -11,24 +11,19 @@
 from __future__ import annotations
 
 import argparse
-import re
 import sys
 
-from ..errors import StudyError
+from ..errors import ConfigError, StudyError
 
 
 def _clip_range(text: str) -> tuple[float, float]:
-    """'2..7', '2-7', '2,7' or '4' (seconds) -> (min, max)."""
-    parts = [p for p in re.split(r"\.\.|,|(?<=\d)-", text.strip()) if p != ""]
+    """'2..7', '2-7', '2,7' or '4' (seconds) -> (min, max), as ``evaluate --clip-s`` reads it."""
+    from .evaluate import parse_clip_s
+
     try:
-        values = [float(p) for p in parts]
-    except ValueError:
-        values = []
-    if len(values) == 1:
-        values *= 2
-    if len(values) != 2 or not (0 < values[0] <= values[1]):
-        raise argparse.ArgumentTypeError(f"expected MIN..MAX seconds with 0 < MIN <= MAX, e.g. 2..7, not {text!r}")
-    return values[0], values[1]
+        return parse_clip_s(text)
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(exc.message) from None
 
 
 def register(sub) -> None:

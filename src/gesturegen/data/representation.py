@@ -82,6 +82,11 @@ def continuous_exp_map(expmap: np.ndarray) -> np.ndarray:
     return r
 
 
+def whole_turns(piece: np.ndarray, previous: np.ndarray) -> np.ndarray:
+    """Euler degrees: shift each channel of ``piece`` by whole turns to start nearest ``previous``."""
+    return piece - 360.0 * np.round((piece[0] - previous) / 360.0)
+
+
 @dataclass(frozen=True, eq=False)
 class ArmCodec:
     """Arm channels (degrees) <-> model features, for one skeleton and channel selection.
@@ -164,7 +169,7 @@ class ArmCodec:
         f = np.asarray(features, dtype=np.float64)
         prev = np.asarray(previous, dtype=np.float64)
         if self.representation == "euler":
-            return f - 360.0 * np.round((f[0] - prev) / 360.0)
+            return whole_turns(f, prev)
         out = f.copy()
         for idx, _ in self._groups():
             out[:, idx] = continuous_exp_map(np.concatenate([prev[None, idx], f[:, idx]]))[1:]

@@ -21,6 +21,8 @@ from typing import Callable
 
 import numpy as np
 
+from ..data.representation import whole_turns
+
 
 
 SELECTION_WINDOW_S = 1.0     # prosody window compared per step
@@ -122,11 +124,6 @@ def select_segments(query: np.ndarray, database: list[np.ndarray], *, fps: float
     d2 = (q ** 2).sum(1)[:, None] + (feats ** 2).sum(1)[None, :] - 2.0 * q @ feats.T
     best = np.argmin(d2, axis=1)
     return np.stack([seg_ids[best], starts[best]], axis=1)
-
-
-def whole_turns(piece: np.ndarray, previous: np.ndarray) -> np.ndarray:
-    """Euler degrees: shift each channel of ``piece`` by whole turns to start nearest ``previous``."""
-    return piece - 360.0 * np.round((piece[0] - previous) / 360.0)
 
 
 def concatenate_segments(motions: list[np.ndarray], selection: np.ndarray, *, n_frames: int,

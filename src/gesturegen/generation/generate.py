@@ -152,11 +152,11 @@ class _Prepared:
     rng: np.random.Generator
 
 
-def _prepare(model, audio, *, sr, seed, correlation, initial_pose) -> _Prepared:
+def _prepare(model, audio, *, sr, seed, correlation, seed_pose: np.ndarray) -> _Prepared:
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
     label_rng, chain_rng = rng.spawn(2)
     labels = speech_labels(model, audio, sr=sr, correlation=correlation, rng=label_rng)
-    return _Prepared(labels, seed_frames(model, initial_pose), chain_rng)
+    return _Prepared(labels, seed_pose, chain_rng)
 
 
 def _finish(model, z: np.ndarray, *, smooth: bool) -> Motion:
@@ -203,7 +203,8 @@ def generate(model, audio, *, sr: int | None = None, seed=None, correlation="sam
         The model's full skeleton at the model frame rate, ``round(duration * fps)`` frames.
     """
     k = _check_steps(gibbs_steps)
-    p = _prepare(model, audio, sr=sr, seed=seed, correlation=correlation, initial_pose=initial_pose)
+    p = _prepare(model, audio, sr=sr, seed=seed, correlation=correlation,
+                 seed_pose=seed_frames(model, initial_pose))
     z = model.generate_normalised(p.seed, p.labels, gibbs_steps=k, rng=p.rng)
     return _finish(model, z, smooth=smooth)
 
@@ -224,11 +225,11 @@ def generate_many(model, audios: Sequence, *, sr: int | None = None, seeds: Sequ
     seeds = list(range(len(audios))) if seeds is None else list(seeds)
     if len(seeds) != len(audios):
         raise ConfigError("seeds", f"{len(seeds)} seeds for {len(audios)} utterances")
+    pose = seed_frames(model, initial_pose)       # one initial pose for every utterance, read once
     prepared = []
     for a, s in zip(audios, seeds):
         try:
-            prepared.append(_prepare(model, a, sr=sr, seed=s, correlation=correlation,
-                                     initial_pose=initial_pose))
+            prepared.append(_prepare(model, a, sr=sr, seed=s, correlation=correlation, seed_pose=pose))
         except GestureGenError as exc:
             if exc.path is None and isinstance(a, (str, Path)):
                 raise type(exc)(a, exc.message) from None
@@ -239,7 +240,5 @@ def generate_many(model, audios: Sequence, *, sr: int | None = None, seeds: Sequ
     T = max(p.labels.shape[0] for p in prepared)
     labels = np.stack([np.concatenate([p.labels, np.repeat(p.labels[-1:], T - p.labels.shape[0], 0)])
                        for p in prepared])
-    S = max(p.seed.shape[0] for p in prepared)
-    seed = np.stack([np.concatenate([np.repeat(p.seed[:1], S - p.seed.shape[0], 0), p.seed]) for p in prepared])
-    z = model.generate_normalised(seed, labels, gibbs_steps=k, rng=[p.rng for p in prepared])
+    z = model.generate_normalised(pose, labels, gibbs_steps=k, rng=[p.rng for p in prepared])
     return [_finish(model, z[i, : p.labels.shape[0]], smooth=smooth) for i, p in enumerate(prepared)]

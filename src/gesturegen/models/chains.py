@@ -185,4 +185,4 @@ def _run_chains(stack, seed: np.ndarray, labels: np.ndarray, *, gibbs_steps: int
             ring_b[:, s] = x
             ring_b[:, s + n] = x
             out[:, t] = x
-    return out.astype(np.float64)
+    return out.astype(np.float64, copy=False)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .chains import run_chains
+from .chains import _seed_state, run_chains
 from .crbm import CRBM, history_windows
 from .fcrbm import FCRBM
 
@@ -85,17 +85,12 @@ class HFCRBM:
         -------
         np.ndarray [shape=(N, C)]: the bottom layer's mean-field frame.
         """
-        n, m = self.crbm.order, self.fcrbm.order
         history = np.asarray(history, dtype=self.crbm.dtype)
-        N, _, C = history.shape
-        # bottom hidden vectors of the last m history frames, each from its own n frames
-        win = np.lib.stride_tricks.sliding_window_view(history, n + 1, axis=1)   # (N, m, C, n+1)
-        win = np.moveaxis(win, -1, 2)                                           # (N, m, n+1, C)
-        past_b = win[:, :, :n].reshape(N * m, n * C)
-        h = self.crbm.hidden_probs(win[:, :, n].reshape(N * m, C), past_b).reshape(N, m * self.crbm.n_hidden)
-        v_top = self.fcrbm.predict(h, np.asarray(labels, dtype=self.fcrbm.dtype), steps=steps, rng=rng)
-        past = history[:, m:].reshape(N, n * C)
-        return self.crbm.visible_mean(v_top, past)
+        N = history.shape[0]
+        # the bottom past and the bottom hidden vectors of the last m frames, as generation seeds them
+        past_b, h = _seed_state(self, history)
+        v_top = self.fcrbm.predict(h.reshape(N, -1), np.asarray(labels, dtype=self.fcrbm.dtype), steps=steps, rng=rng)
+        return self.crbm.visible_mean(v_top, past_b.reshape(N, -1))
 
     def generate(self, seed: np.ndarray, labels: np.ndarray, *, gibbs_steps: int = 30,
                  rng=None, dtype="float32", init_noise: float = 0.01,

@@ -236,6 +236,11 @@ def train(corpus, config: TrainConfig | None = None, *, seed: int = 0, progress:
     if crbm_l.q is None and ccfg.sparsity_cost:
         crbm_l.q = crbm_l.model.hidden_probs(v_b, past_b).mean(axis=0)
 
+    def new_fcrbm() -> _Layer:
+        return _Layer(FCRBM.initialise(ccfg.n_hidden, corpus.n_labels, n_hidden=fcfg.n_hidden, order=m,
+                                       factors=fcfg.factors, features=fcfg.features, rng=rng,
+                                       init_std=fcfg.init_std, dtype=dtype))
+
     def checkpoint(force: bool, epoch: int):
         if ckpt is not None and (force or epoch % cfg.checkpoint_every == 0):
             _save_checkpoint(ckpt, phase=phase, crbm=crbm_l, fcrbm=fcrbm_l, rng=rng,
@@ -260,18 +265,12 @@ def train(corpus, config: TrainConfig | None = None, *, seed: int = 0, progress:
                         on_epoch("crbm", crbm_l.epoch, err)
                     continue
                 # the CRBM is done: freeze it, start the FCRBM from the same generator
-                phase = "fcrbm"
-                fcrbm_l = _Layer(FCRBM.initialise(ccfg.n_hidden, corpus.n_labels, n_hidden=fcfg.n_hidden,
-                                                  order=m, factors=fcfg.factors, features=fcfg.features,
-                                                  rng=rng, init_std=fcfg.init_std, dtype=dtype))
+                phase, fcrbm_l = "fcrbm", new_fcrbm()
                 checkpoint(True, crbm_l.epoch)
                 if on_epoch is not None:
                     on_epoch("crbm", crbm_l.epoch, err)
         if fcrbm_l is None:   # crbm.epochs == 0
-            phase = "fcrbm"
-            fcrbm_l = _Layer(FCRBM.initialise(ccfg.n_hidden, corpus.n_labels, n_hidden=fcfg.n_hidden,
-                                              order=m, factors=fcfg.factors, features=fcfg.features,
-                                              rng=rng, init_std=fcfg.init_std, dtype=dtype))
+            phase, fcrbm_l = "fcrbm", new_fcrbm()
 
     stack = HFCRBM(crbm_l.model, fcrbm_l.model)
     tops = [stack.top_windows(x, s.labels) for x, s in usable]

@@ -313,7 +313,7 @@ def _encode(frames, out: Path, *, size, fps, wav, log: Path) -> None:
                                 stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=err)
         try:
             for frame in frames:
-                proc.stdin.write(frame.tobytes())
+                proc.stdin.write(np.ascontiguousarray(frame))     # the buffer itself, no bytes copy
             proc.stdin.close()
             rc = proc.wait()
         except BrokenPipeError:
