@@ -12,10 +12,7 @@ import json
 import numpy as np
 import pytest
 
-pytest.importorskip("gesturegen.motion.bvh")
-pytest.importorskip("gesturegen.motion.kinematics")
-pytest.importorskip("gesturegen.audio.prosody")
-sf = pytest.importorskip("soundfile")
+import soundfile as sf  # noqa: E402
 
 from gesturegen.audio.prosody import extract_prosody  # noqa: E402
 from gesturegen.data.corpus import Corpus, Recording, Segment  # noqa: E402
@@ -211,15 +208,8 @@ def test_cli_parse_clip_s():
         parse_clip_s("abc")
 
 
-def _generation_available():
-    generation = pytest.importorskip("gesturegen.generation")
-    if not hasattr(generation, "generate"):
-        pytest.skip("gesturegen.generation.generate has not landed yet")
-
-
 def test_tiny_trained_model_end_to_end(synthetic, tmp_path):
     """A real (tiny, briefly trained) GestureModel through evaluate (skips until generation lands)."""
-    _generation_available()
     from gesturegen.models import CRBMConfig, FCRBMConfig, TrainConfig, train
 
     cfg = TrainConfig(crbm=CRBMConfig(n_hidden=16, order=2, epochs=3, batch_size=50),
@@ -242,7 +232,6 @@ def test_tiny_trained_model_end_to_end(synthetic, tmp_path):
 
 def test_default_model_end_to_end(tmp_path, zeggs_bvh):
     """The shipped model on the real ZEGGS hold-out (skips until model and generation exist)."""
-    _generation_available()
     from gesturegen.data.prepare import prepare
     from gesturegen.errors import ModelError
     from gesturegen.models import GestureModel
@@ -299,66 +288,121 @@ def test_wholly_held_out_file_takes_mismatched_motion_from_another_recording(syn
                                 Recording("take2", str(held_bvh), str(held_wav), HOLDOUT, 0.0, HOLDOUT / FPS)])
     res = evaluate(split, None, n_clips=4, clip_s=(2, 3), n_boot=50, seed=1, progress=False)
     assert any(n == "mismatched: source BVH spk.bvh" for n in res["notes"]), res["notes"]
-    whole = res["whole"][0]["conditions"]
+    stretch = res["whole"][0]
+    assert stretch["mismatch_source"] == "source BVH spk.bvh"
+    m0 = stretch["mismatch_start_frame"]
+    assert 0 <= m0 and m0 + HOLDOUT <= cut               # inside the training take
+    whole = stretch["conditions"]
     assert whole["original"]["sync_r"] > whole["mismatched"]["sync_r"] + 0.3
-    # the whole source is outside every held-out part: its clips are real training-take motion
-    np.testing.assert_allclose(whole["original"]["hellinger_speed"], 0.0, atol=1e-12)
-    assert whole["mismatched"]["hellinger_speed"] > 0.0
+    # the mismatched numbers are those of that part of the training take
+    from gesturegen.evaluation import metrics as M
+    from gesturegen.evaluation.evaluate import _clip_metrics
+
+    pos = lambda v: M.wrist_positions(Motion(_skeleton(), v, 1.0 / FPS), c.wrist_joints)
+    ref = pos(values[cut:])
+    kw = {"fps": FPS, "speed_edges": M.histogram_edges(M.wrist_speed(ref, fps=FPS)),
+          "accel_edges": M.histogram_edges(M.wrist_acceleration(ref, fps=FPS))}
+    intensity = extract_prosody(audio[int(cut / FPS * sr):].astype(np.float32), sr=sr, fps=FPS,
+                                n_frames=HOLDOUT).intensity_db
+    own = _clip_metrics(pos(values[m0: m0 + HOLDOUT]), ref, intensity, **kw)
+    assert whole["mismatched"]["hellinger_speed"] == pytest.approx(own["hellinger_speed"], abs=1e-12)
+    assert whole["mismatched"]["sync_r"] == pytest.approx(own["sync_r"], abs=1e-9)
 
 
 class _Replay:
-    """Returns, call by call, the training segments' own arms on the neutral body (or a frozen pose)."""
+    """Returns, call by call, the training segments' own arms on the neutral body (or a frozen
+    pose), and records the length of the speech and the seed of every call."""
 
     def __init__(self, corpus, *, frozen=False):
         from gesturegen.generation.generate import merge_arms
 
         self.frames = [merge_arms(corpus.arm_degrees(s.motion), channel_index=corpus.channel_index,
                                   neutral_pose=corpus.neutral_pose) for s in corpus.train_segments()]
-        self.frozen, self.calls = frozen, 0
+        self.frozen, self.calls = frozen, []
 
     def generate(self, audio, *, sr=None, seed=None, gibbs_steps=30, **kw):
-        values = self.frames[self.calls].copy()
-        self.calls += 1
+        values = self.frames[len(self.calls)].copy()
+        self.calls.append((len(audio) / sr, seed))
         if self.frozen:
             values[:] = values[0]
         return Motion(_skeleton(), values, 1.0 / FPS)
 
 
+def _two_training_segments(c):
+    """The synthetic corpus with its training take cut into two segments (0-6 s, 6-12 s)."""
+    from dataclasses import replace
+
+    (seg,) = c.train_segments()
+    half = seg.n_frames // 2
+    parts = [replace(seg, motion=seg.motion[:half], labels=seg.labels[:half]),
+             replace(seg, start_frame=seg.start_frame + half, motion=seg.motion[half:], labels=seg.labels[half:])]
+    return replace(c, segments=parts + c.holdout_segments())
+
+
 def test_training_check_known_answers(synthetic):
+    from gesturegen.evaluation import metrics as M
     from gesturegen.evaluation.quality import training_check
 
-    c = synthetic["corpus"]
-    same = training_check(c, _Replay(c))
+    c = _two_training_segments(synthetic["corpus"])
+    lengths = [s.n_frames / FPS for s in c.train_segments()]
+    replay = _Replay(c)
+    same = training_check(c, replay, seed=5)
+    # every segment's own speech, with seeds seed + k
+    assert [(pytest.approx(t, abs=1.0 / SR), k) for t, k in replay.calls] == [(lengths[0], 5), (lengths[1], 6)]
     assert same["speed_std_ratio"] == pytest.approx(1.0, abs=1e-12)
     assert same["hellinger_speed"] == pytest.approx(0.0, abs=1e-7)
     assert same["frames"] == sum(s.n_frames for s in c.train_segments())
     frozen = training_check(c, _Replay(c, frozen=True))
     assert frozen["speed_std_ratio"] == pytest.approx(0.0, abs=1e-12)
     # all its speeds fall in the first bin: H = sqrt(1 - sqrt(share of real speeds in that bin))
-    from gesturegen.evaluation import metrics as M
     real = np.concatenate([M.wrist_speed(M.wrist_positions(Motion(_skeleton(), f, 1.0 / FPS), c.wrist_joints), fps=FPS)
                            for f in _Replay(c).frames])
     p0 = M.histogram(real, bin_edges=M.histogram_edges(real))[0]
     assert frozen["hellinger_speed"] == pytest.approx(np.sqrt(1 - np.sqrt(p0)), rel=1e-9)
 
 
-def test_restarts_keep_the_run_most_human_on_the_training_speech(synthetic):
-    from gesturegen.evaluation.quality import training_check
+def test_restarts_keep_the_run_most_human_on_the_training_speech(synthetic, monkeypatch):
+    from gesturegen.evaluation import quality
     from gesturegen.models import CRBMConfig, FCRBMConfig, TrainConfig, train
     from gesturegen.models.restarts import train_restarts
 
     cfg = TrainConfig(crbm=CRBMConfig(n_hidden=16, order=2, epochs=4, batch_size=50),
                       fcrbm=FCRBMConfig(n_hidden=16, order=2, factors=8, features=4, epochs=4, batch_size=50))
     c = synthetic["corpus"]
+    # real checks: every run is recorded, and a record is that seed's check, reproducibly
     best = train_restarts(c, cfg, seeds=(4, 5, 6), progress=False)
     runs = best.training["restarts"]
     assert [r["seed"] for r in runs] == [4, 5, 6]
-    kept = min(runs, key=lambda r: r["hellinger_speed"])["seed"]
-    assert best.training["selected_seed"] == best.training["seed"] == kept
-    # the kept model is exactly that seed's run, and its recorded check is reproducible
-    alone = train(c, cfg, seed=kept, progress=False)
+    alone = train(c, cfg, seed=best.training["seed"], progress=False)
     np.testing.assert_array_equal(alone.stack.fcrbm.params["Wv"], best.stack.fcrbm.params["Wv"])
-    assert training_check(c, alone)["hellinger_speed"] == pytest.approx(
-        next(r for r in runs if r["seed"] == kept)["hellinger_speed"], abs=1e-12)
+    assert quality.training_check(c, alone)["hellinger_speed"] == pytest.approx(
+        next(r for r in runs if r["seed"] == best.training["seed"])["hellinger_speed"], abs=1e-12)
+    # the choice: with known distances per seed, the middle seed (smallest) is kept
+    distance = {4: 0.30, 5: 0.10, 6: 0.20}
+    monkeypatch.setattr(quality, "training_check", lambda corpus, model, **kw: {
+        "speed_std_ratio": 1.0, "hellinger_speed": distance[model.training["seed"]], "frames": 1})
+    picked = train_restarts(c, cfg, seeds=(4, 5, 6), progress=False)
+    assert picked.training["selected_seed"] == picked.training["seed"] == 5
+    assert [r["hellinger_speed"] for r in picked.training["restarts"]] == [0.30, 0.10, 0.20]
+    np.testing.assert_array_equal(picked.stack.fcrbm.params["Wv"],
+                                  train(c, cfg, seed=5, progress=False).stack.fcrbm.params["Wv"])
     with pytest.raises(ConfigError, match="repeat"):
         train_restarts(c, cfg, seeds=(1, 1), progress=False)
+
+
+def test_segment_selection_crossfades_with_the_corpus_codec(synthetic, monkeypatch):
+    """evaluate's segment-selection baseline aligns its pieces with the corpus's own codec
+    (whole turns for Euler, equivalent vectors for exponential maps), not an Euler-only rule."""
+    from gesturegen.evaluation import baselines as B
+
+    seen = []
+    real = B.segment_selection
+
+    def spy(*args, **kw):
+        seen.append(kw.get("align"))
+        return real(*args, **kw)
+
+    monkeypatch.setattr(B, "segment_selection", spy)
+    c = synthetic["corpus"]
+    evaluate(c, None, n_clips=2, clip_s=(2, 3), n_boot=20, progress=False)
+    assert seen and all(a == c.codec.align for a in seen)

@@ -34,7 +34,9 @@ def test_pieces_are_exact_slices_and_skip_the_test_holdout(pair, tmp_path):
                 {"pre": (0, 6), "val": (6, 9)}]
     for fold, pieces in zip(folds, expected):
         assert fold.holdout_files == ("take__val",)
-        assert sorted(p.stem for p in fold.data_dir.glob("*.bvh")) == sorted(f"take__{k}" for k in pieces)
+        # exactly these pieces, BVH and WAV, and nothing else (nothing of the test hold-out)
+        assert sorted(p.name for p in fold.data_dir.iterdir()) == sorted(
+            f"take__{k}{ext}" for k in pieces for ext in (".bvh", ".wav"))
         for piece, (a_s, b_s) in pieces.items():
             a, b = int(a_s * SRC_FPS), int(b_s * SRC_FPS)
             m = read_bvh(fold.data_dir / f"take__{piece}.bvh")
@@ -42,8 +44,6 @@ def test_pieces_are_exact_slices_and_skip_the_test_holdout(pair, tmp_path):
             clip, sr = sf.read(fold.data_dir / f"take__{piece}.wav", dtype="float32")
             assert sr == SR
             np.testing.assert_allclose(clip, audio[a_s * SR: b_s * SR], atol=1e-4)   # 16-bit WAV
-    # nothing from the last 3 s (the test hold-out) is in any fold
-    assert max(b for f in folds for _, b in f.blocks.values()) == 9.0
 
 
 def test_a_fold_prepares_into_a_corpus_holding_out_its_block(pair, tmp_path):

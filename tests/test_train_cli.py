@@ -125,10 +125,11 @@ def test_cli_restarts_keep_one_of_the_runs(tmp_path, capsys):
     out = tmp_path / "model"
     assert main(["train", str(tmp_path / "corpus"), "-o", str(out), "--quiet", "--seed", "7", "--restarts", "2"]
                 + _args(*SETS)) == 0
-    assert "kept seed" in capsys.readouterr().out
     t = GestureModel.load(out).training
-    assert [r["seed"] for r in t["restarts"]] == [7, 8] and t["selected_seed"] in (7, 8)
-    assert not (tmp_path / "model.ckpt").exists()
+    assert [r["seed"] for r in t["restarts"]] == [7, 8]
+    kept = min(t["restarts"], key=lambda r: r["hellinger_speed"])["seed"]
+    assert t["selected_seed"] == t["seed"] == kept
+    assert f"kept seed {kept} of 2 runs" in capsys.readouterr().out
 
 
 def test_cli_rejects_a_missing_corpus(tmp_path, capsys):
@@ -149,6 +150,11 @@ def test_autoregressive_learning_rates_reach_only_their_parameters(corpus):
         np.testing.assert_array_equal(end.stack.fcrbm.params[name], start.stack.fcrbm.params[name])
     for name in ("Wv", "Bp", "a"):
         assert not np.array_equal(end.stack.fcrbm.params[name], start.stack.fcrbm.params[name])
+    moving = train(corpus, frozen.replace({"crbm.learning_rate_ar": 1e-3, "fcrbm.learning_rate_ar": 1e-3}),
+                   seed=3, progress=False)
+    assert not np.array_equal(moving.stack.crbm.params["A"], start_c.stack.crbm.params["A"])
+    for name in ("Av", "Ap", "Az"):
+        assert not np.array_equal(moving.stack.fcrbm.params[name], start.stack.fcrbm.params[name])
 
 
 # ---------------------------------------------------------------------- reproducibility
