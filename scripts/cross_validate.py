@@ -8,7 +8,7 @@ Per fold (:mod:`gesturegen.evaluation.folds`): ``prepare`` with the fold's valid
 held out, ``train`` with the settings, then issue 8's whole-stretch measures over
 ``--gen-seeds`` generation seeds and issue 4's one-step prediction errors on the block. Prints
 one row per fold and training seed, and the means. This is how the defaults should be chosen:
-a single 10 s validation stretch disagreed with the test hold-out by 30 points of
+a single 10 s validation stretch disagreed with the test hold-out by 28–45 points of
 wrist-speed std.
 """
 
