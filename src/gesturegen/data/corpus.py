@@ -93,7 +93,7 @@ class Corpus:
         """The :class:`~gesturegen.data.representation.ArmCodec` of the arm features."""
         from .representation import ArmCodec
 
-        return ArmCodec(self.config.get("representation", "euler"), self.skeleton, self.channel_index)
+        return ArmCodec.from_config(self.config, self.skeleton, self.channel_index)
 
     def arm_degrees(self, features: np.ndarray) -> np.ndarray:
         """Arm features (n, D) -> the arm channels ``channel_index`` (n, C) in degrees, the first

@@ -27,19 +27,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
-from ..motion.rotations import euler_to_quaternion, exp_map_to_euler, quaternion_to_exp_map
+from ..motion.rotations import euler_to_quaternion, exp_map_to_euler, nearest_euler, quaternion_to_exp_map
 from ..motion.types import Skeleton
 
 REPRESENTATIONS = ("euler", "expmap")
 DEFAULT_REPRESENTATION = "expmap"
 _ROT = ("Xrotation", "Yrotation", "Zrotation")
-
-
-def _alternative_euler(e: np.ndarray) -> np.ndarray:
-    """The other Tait-Bryan triple of the same rotation: (a + 180, 180 - b, c + 180)."""
-    alt = e + np.array([180.0, 0.0, 180.0])
-    alt[..., 1] = 180.0 - e[..., 1]
-    return alt
 
 
 def continuous_euler(euler_deg: np.ndarray, *, reference_deg: np.ndarray | None = None) -> np.ndarray:
@@ -60,12 +53,8 @@ def continuous_euler(euler_deg: np.ndarray, *, reference_deg: np.ndarray | None 
     e = np.asarray(euler_deg, dtype=np.float64)
     out = np.empty_like(e)
     prev = e[0] if reference_deg is None else np.asarray(reference_deg, dtype=np.float64)
-    cands = np.stack([e, _alternative_euler(e)])                        # (2, T, ..., 3)
     for t in range(e.shape[0]):
-        c = cands[:, t]
-        c = c + 360.0 * np.round((prev - c) / 360.0)
-        d = np.sum((c - prev) ** 2, axis=-1)                            # (2, ...)
-        prev = np.where((d[1] < d[0])[..., None], c[1], c[0])
+        prev = nearest_euler(e[t], prev)
         out[t] = prev
     return out
 
@@ -102,6 +91,12 @@ class ArmCodec:
     representation: str
     skeleton: Skeleton
     channel_index: np.ndarray
+
+    @classmethod
+    def from_config(cls, config: dict, skeleton: Skeleton, channel_index) -> "ArmCodec":
+        """The codec a corpus config names (``config["representation"]``); corpora and models
+        written before the representation was recorded hold Euler channels."""
+        return cls(config.get("representation", "euler"), skeleton, channel_index)
 
     def __post_init__(self):
         if self.representation not in REPRESENTATIONS:

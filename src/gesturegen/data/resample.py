@@ -15,8 +15,9 @@ import math
 
 import numpy as np
 
-from ..motion.rotations import euler_to_quaternion, quaternion_to_euler
+from ..motion.rotations import euler_to_quaternion, nearest_euler, quaternion_to_euler
 from ..motion.types import Motion, Skeleton
+from .channels import rotation_channel_index, unwrap_degrees
 
 # BVH files store the frame time with 5–7 decimals (0.0333333, 0.016667): ratios within this
 # relative tolerance of an integer are treated as that integer.
@@ -75,30 +76,6 @@ def slerp(q0: np.ndarray, q1: np.ndarray, t: np.ndarray) -> np.ndarray:
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
-def nearest_euler(euler_deg: np.ndarray, reference_deg: np.ndarray) -> np.ndarray:
-    """Of the two Euler triples of each rotation, the one closest to ``reference_deg``.
-
-    For Tait-Bryan angles ``(a, b, c)`` and ``(a + 180, 180 - b, c + 180)`` are the same
-    rotation in every axis order. The chosen triple is then moved by whole turns, per
-    angle, to within 180 degrees of the reference.
-
-    Parameters
-    ----------
-    euler_deg, reference_deg : np.ndarray [shape=(..., 3)], degrees
-    """
-    e = np.asarray(euler_deg, dtype=np.float64)
-    ref = np.asarray(reference_deg, dtype=np.float64)
-    alt = e + np.array([180.0, 0.0, 180.0])
-    alt[..., 1] = 180.0 - e[..., 1]
-
-    def near(x):
-        return x + 360.0 * np.round((ref - x) / 360.0)
-
-    e, alt = near(e), near(alt)
-    use_alt = np.sum((alt - ref) ** 2, axis=-1) < np.sum((e - ref) ** 2, axis=-1)
-    return np.where(use_alt[..., None], alt, e)
-
-
 def _euler_joints(skeleton: Skeleton) -> dict[str, list[list[int]]]:
     """Joints with three distinct rotation channels, grouped by order -> their columns."""
     groups: dict[str, list[list[int]]] = {}
@@ -145,11 +122,7 @@ def resample_motion(motion: Motion, *, fps: float) -> Motion:
     # Linear interpolation of every channel; rotations in unwrapped degrees so that a
     # 179 -> -179 step interpolates through 180, not through 0.
     skeleton = motion.skeleton
-    rot_cols = np.asarray([i for i, name in enumerate(skeleton.channel_names)
-                           if name.endswith("rotation")], dtype=np.int64)
-    unwrapped = values.copy()
-    if rot_cols.size:
-        unwrapped[:, rot_cols] = np.unwrap(values[:, rot_cols], period=360.0, axis=0)
+    unwrapped = unwrap_degrees(values, columns=rotation_channel_index(skeleton))
     out = (1.0 - a)[:, None] * unwrapped[i0] + a[:, None] * unwrapped[i0 + 1]   # (n, C)
     for order, joints in _euler_joints(skeleton).items():
         cols = np.asarray(joints)                         # (J_o, 3)

@@ -127,7 +127,7 @@ class GestureModel:
         (:class:`~gesturegen.data.representation.ArmCodec`; ``corpus_config["representation"]``)."""
         from ..data.representation import ArmCodec
 
-        return ArmCodec(self.corpus_config.get("representation", "euler"), self.skeleton, self.channel_index)
+        return ArmCodec.from_config(self.corpus_config, self.skeleton, self.channel_index)
 
     @property
     def n_labels(self) -> int:

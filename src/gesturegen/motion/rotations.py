@@ -290,3 +290,27 @@ def euler_to_exp_map(euler_deg: np.ndarray, order: str = "ZYX") -> np.ndarray:
 def exp_map_to_euler(expmap: np.ndarray, order: str = "ZYX") -> np.ndarray:
     """Exponential maps (radians) to Euler angles (degrees, BVH order), shape (..., 3)."""
     return matrix_to_euler(exp_map_to_matrix(expmap), order)
+
+
+def nearest_euler(euler_deg: np.ndarray, reference_deg: np.ndarray) -> np.ndarray:
+    """Of the two Euler triples of each rotation, the one closest to ``reference_deg``.
+
+    For Tait-Bryan angles ``(a, b, c)`` and ``(a + 180, 180 - b, c + 180)`` are the same
+    rotation in every axis order. The chosen triple is then moved by whole turns, per
+    angle, to within 180 degrees of the reference.
+
+    Parameters
+    ----------
+    euler_deg, reference_deg : np.ndarray [shape=(..., 3)], degrees
+    """
+    e = np.asarray(euler_deg, dtype=np.float64)
+    ref = np.asarray(reference_deg, dtype=np.float64)
+    alt = e + np.array([180.0, 0.0, 180.0])
+    alt[..., 1] = 180.0 - e[..., 1]
+
+    def near(x):
+        return x + 360.0 * np.round((ref - x) / 360.0)
+
+    e, alt = near(e), near(alt)
+    use_alt = np.sum((alt - ref) ** 2, axis=-1) < np.sum((e - ref) ** 2, axis=-1)
+    return np.where(use_alt[..., None], alt, e)
