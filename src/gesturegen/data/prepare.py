@@ -49,7 +49,7 @@ from .corpus import Corpus, Recording, Segment
 from .representation import DEFAULT_REPRESENTATION, REPRESENTATIONS, ArmCodec
 from .labels import CORRELATION_NAMES, label_vectors, label_window, motion_signals
 from .resample import resample_motion
-from .segments import (Interval, best_separating_threshold, check_interval_files, interval_mask,
+from .segments import (Interval, best_separating_threshold, check_interval_files, gesture_mask, interval_mask,
                        intervals_for, long_runs, max_wrist_height, min_run_frames, names_recording,
                        otsu_threshold, read_intervals)
 
@@ -194,9 +194,9 @@ def _same_skeleton(a: Skeleton, b: Skeleton) -> bool:
 
 
 # ---------------------------------------------------------------------- thresholds
-def _threshold(loaded: list[_Loaded], train_masks: list[np.ndarray], *, threshold_cm: float | None,
-               labels: list[Interval] | None, labels_path, fps: float) -> tuple[float, str]:
-    heights = [max_wrist_height(r.wrists, up_axis=UP_AXIS) for r in loaded]
+def _threshold(loaded: list[_Loaded], heights: list[np.ndarray], train_masks: list[np.ndarray], *,
+               threshold_cm: float | None, labels: list[Interval] | None, labels_path,
+               fps: float) -> tuple[float, str]:
     if threshold_cm is not None:
         return float(threshold_cm), "given"
     if labels is not None:
@@ -353,13 +353,14 @@ def build_corpus(data_dir: str | os.PathLike, *, fps: float = 30.0,
         ok = ~interval_mask([(i.start_s, i.end_s) for i in mine], n_frames=r.n_frames, fps=fps)
         ok[r.n_train:] = False
         train_ok.append(ok)
-    threshold, method = _threshold(loaded, train_ok, threshold_cm=threshold_cm, labels=labels,
+    heights = [max_wrist_height(r.wrists, up_axis=UP_AXIS) for r in loaded]
+    threshold, method = _threshold(loaded, heights, train_ok, threshold_cm=threshold_cm, labels=labels,
                                    labels_path=labels_path, fps=fps)
     min_frames = min_run_frames(min_segment_s, fps=fps)
-    spans = [long_runs((max_wrist_height(r.wrists, up_axis=UP_AXIS) > threshold) & ok, min_frames=min_frames)
-             for r, ok in zip(loaded, train_ok)]
+    spans = [long_runs(gesture_mask(h, threshold=threshold) & ok, min_frames=min_frames)
+             for h, ok in zip(heights, train_ok)]
     if not any(len(s) for s in spans):
-        all_h = np.concatenate([max_wrist_height(r.wrists, up_axis=UP_AXIS)[ok] for r, ok in zip(loaded, train_ok)])
+        all_h = np.concatenate([h[ok] for h, ok in zip(heights, train_ok)])
         raise CorpusError(data_dir, f"no gesture segment of at least {min_segment_s:g} s with the higher "
                                     f"wrist above {threshold:.2f} ({method}); training wrist heights range "
                                     f"{all_h.min():.1f}-{all_h.max():.1f}: give a lower --threshold-cm "

@@ -52,6 +52,11 @@ def history_windows(x: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray]:
     return x[order:].copy(), win.reshape(n, order * V).copy()
 
 
+def sample_bernoulli(p: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Binary states drawn with probabilities ``p``, in p's dtype."""
+    return (rng.random(p.shape, dtype=p.dtype) < p).astype(p.dtype)
+
+
 def softplus(x: np.ndarray) -> np.ndarray:
     """log(1 + exp(x)), stable for large |x|."""
     return np.logaddexp(0.0, x)
@@ -152,7 +157,7 @@ class CRBM:
     def gibbs_step(self, v: np.ndarray, past: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """One step v -> h (sampled) -> v (mean-field); returns ``(v_new, h_sample)``."""
         hp = self.hidden_probs(v, past)
-        h = (rng.random(hp.shape, dtype=hp.dtype) < hp).astype(hp.dtype)
+        h = sample_bernoulli(hp, rng)
         return self.visible_mean(h, past), h
 
     def predict(self, past: np.ndarray, *, steps: int = 30, rng: np.random.Generator | None = None) -> np.ndarray:
@@ -168,7 +173,7 @@ class CRBM:
         for _ in range(steps):
             h = self.hidden_probs(v, past, b_hat=b_hat)
             if rng is not None:
-                h = (rng.random(h.shape, dtype=h.dtype) < h).astype(h.dtype)
+                h = sample_bernoulli(h, rng)
             v = self.visible_mean(h, past, a_hat=a_hat)
         return v
 
@@ -189,7 +194,7 @@ class CRBM:
         h_data = self.hidden_probs(v, past, b_hat=b_hat)
         hp = h_data
         for _ in range(k):
-            h = (rng.random(hp.shape, dtype=hp.dtype) < hp).astype(hp.dtype)
+            h = sample_bernoulli(hp, rng)
             v_neg = self.visible_mean(h, past, a_hat=a_hat)          # mean-field reconstruction
             hp = self.hidden_probs(v_neg, past, b_hat=b_hat)
         grad = self.phase_difference(v, h_data, v_neg, hp, past)

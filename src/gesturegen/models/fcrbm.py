@@ -30,7 +30,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.special import expit
 
-from .crbm import softplus
+from .crbm import sample_bernoulli, softplus
 
 PARAM_NAMES = ("D", "d", "Wv", "Wh", "Wz", "Av", "Ap", "Az", "Bh", "Bp", "Bz", "Qv", "Qh", "a", "b")
 BIASES = ("d", "a", "b")      # no weight decay on these
@@ -205,7 +205,7 @@ class FCRBM:
     def gibbs_step(self, v: np.ndarray, ctx: Context, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """One step v -> h (sampled) -> v (mean-field); returns ``(v_new, h_sample)``."""
         hp = self.hidden_probs(v, ctx)
-        h = (rng.random(hp.shape, dtype=hp.dtype) < hp).astype(hp.dtype)
+        h = sample_bernoulli(hp, rng)
         return self.visible_mean(h, ctx), h
 
     def predict(self, past: np.ndarray, y: np.ndarray, *, steps: int = 30,
@@ -220,7 +220,7 @@ class FCRBM:
         for _ in range(steps):
             h = self.hidden_probs(v, ctx)
             if rng is not None:
-                h = (rng.random(h.shape, dtype=h.dtype) < h).astype(h.dtype)
+                h = sample_bernoulli(h, rng)
             v = self.visible_mean(h, ctx)
         return v
 
@@ -231,7 +231,7 @@ class FCRBM:
         h_data = self.hidden_probs(v, ctx)
         hp = h_data
         for _ in range(k):
-            h = (rng.random(hp.shape, dtype=hp.dtype) < hp).astype(hp.dtype)
+            h = sample_bernoulli(hp, rng)
             v_neg = self.visible_mean(h, ctx)               # mean-field reconstruction
             hp = self.hidden_probs(v_neg, ctx)
         grad = self.phase_difference(v, h_data, v_neg, hp, ctx, y, past)

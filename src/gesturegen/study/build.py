@@ -128,10 +128,10 @@ def mismatched_window(corpus, seg_index: int, start: int, n_frames: int, *, rng:
 
 def _on_neutral_body(corpus, arm_values: np.ndarray):
     """A full-skeleton Motion: the arm channels given, every other channel at the neutral pose."""
+    from ..generation.generate import merge_arms
     from ..motion.types import Motion
 
-    values = np.tile(np.asarray(corpus.neutral_pose, dtype=np.float64), (arm_values.shape[0], 1))
-    values[:, np.asarray(corpus.channel_index)] = arm_values
+    values = merge_arms(arm_values, channel_index=corpus.channel_index, neutral_pose=corpus.neutral_pose)
     return Motion(corpus.skeleton, values, 1.0 / corpus.fps)
 
 
