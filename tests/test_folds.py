@@ -64,3 +64,22 @@ def test_a_fold_prepares_into_a_corpus_holding_out_its_block(pair, tmp_path):
 def test_bad_settings(pair, tmp_path, kw, err, match):
     with pytest.raises(err, match=match):
         write_folds(pair, tmp_path / "folds", **kw)
+
+
+def test_no_piece_reaches_the_holdout_prepare_makes(tmp_path):
+    """Where audio and motion differ in length, the training part ends where prepare's
+    --holdout-s split puts it: no fold piece has a frame at or after that time."""
+    _write_pair(tmp_path / "data", "take", seed=2, audio_s=11.93)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        whole = build_corpus(tmp_path / "data", holdout_s=3.0, threshold_cm=0.0, progress=False)
+    hold_start_s = whole.holdout_segments()[0].start_frame / whole.fps
+    folds = write_folds(tmp_path / "data", tmp_path / "folds", n_folds=3, fold_s=3.0, holdout_s=3.0, min_piece_s=1.0)
+    src_fps = read_bvh(tmp_path / "data" / "take.bvh").fps
+    for fold in folds:
+        for bvh in fold.data_dir.glob("*.bvh"):
+            piece = bvh.stem.split("__")[1]
+            start_s = {"pre": 0.0, "val": fold.blocks["take"][0], "post": fold.blocks["take"][1]}[piece]
+            last_s = start_s + (read_bvh(bvh).n_frames - 1) / src_fps
+            assert last_s < hold_start_s - 0.5 / src_fps, (fold.index, piece, last_s, hold_start_s)
+    assert folds[-1].blocks["take"][1] == pytest.approx(hold_start_s, abs=1e-9)
