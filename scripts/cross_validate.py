@@ -65,6 +65,7 @@ def table(rows: list[dict]) -> str:
 
 
 def main(argv=None) -> int:
+    from gesturegen.data.representation import DEFAULT_REPRESENTATION, REPRESENTATIONS
     from gesturegen.evaluation.folds import write_folds
     from gesturegen.models import load_config, parse_overrides
 
@@ -73,7 +74,7 @@ def main(argv=None) -> int:
     ap.add_argument("--folds", type=int, default=4)
     ap.add_argument("--fold-s", type=float, default=10.0)
     ap.add_argument("--holdout-s", type=float, default=20.0, help="test hold-out left out of every fold")
-    ap.add_argument("--representation", default="expmap", choices=("expmap", "euler"))
+    ap.add_argument("--representation", default=DEFAULT_REPRESENTATION, choices=REPRESENTATIONS)
     ap.add_argument("--threshold-cm", type=float, default=None, help="gesture threshold; default Otsu")
     ap.add_argument("--train-seeds", type=int, nargs="+", default=[0])
     ap.add_argument("--gen-seeds", type=int, default=3)

@@ -209,7 +209,7 @@ def test_cli_parse_clip_s():
 
 
 def test_tiny_trained_model_end_to_end(synthetic, tmp_path):
-    """A real (tiny, briefly trained) GestureModel through evaluate (skips until generation lands)."""
+    """A real (tiny, briefly trained) GestureModel through evaluate."""
     from gesturegen.models import CRBMConfig, FCRBMConfig, TrainConfig, train
 
     cfg = TrainConfig(crbm=CRBMConfig(n_hidden=16, order=2, epochs=3, batch_size=50),
@@ -224,6 +224,10 @@ def test_tiny_trained_model_end_to_end(synthetic, tmp_path):
     # issue 4 / 8 checks travel with the report: three seeds and the one-step table
     checks = res["model_checks"]
     assert [r["seed"] for r in checks["quality"]["seeds"]] == [0, 1, 2]
+    # built from evaluate's own stretches and generation, the same numbers as measured afresh
+    from gesturegen.evaluation.quality import holdout_quality
+
+    assert checks["quality"] == holdout_quality(synthetic["corpus"], model, seeds=(0, 1, 2), gibbs_steps=2)
     assert checks["one_step"]["frames"] == HOLDOUT - model.stack.crbm.order
     report = (tmp_path / "report" / "report.md").read_text()
     assert "## Model checks" in report and f"{checks['one_step']['repeat_last_frame']:.4f}" in report
@@ -252,9 +256,7 @@ def test_default_model_end_to_end(tmp_path, zeggs_bvh):
     # follows the speech better than real motion of another utterance, by every seed, and on
     # average at least as well as DESIGN.md's prototype bar (0.31); smoothing holds the wrists
     # under the training motion's largest acceleration
-    from gesturegen.evaluation.quality import holdout_quality
-
-    q = holdout_quality(corpus, model, seeds=(0, 1, 2))
+    q = res["model_checks"]["quality"]          # seeds 0, 1, 2
     mismatched_r = q["reference"]["mismatched"]["r"]
     assert all(row["r"] > mismatched_r for row in q["seeds"])
     assert np.mean([row["r"] for row in q["seeds"]]) >= 0.31

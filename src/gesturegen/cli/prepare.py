@@ -9,6 +9,7 @@ import warnings
 from ..audio.prosody import ProsodyConfig
 from ..data.channels import DEFAULT_ARM_PATTERN, DEFAULT_WRIST_JOINTS
 from ..data.prepare import PrepareWarning, prepare, summary_table
+from ..data.representation import DEFAULT_REPRESENTATION, REPRESENTATIONS
 from ..errors import ConfigError
 
 
@@ -42,7 +43,7 @@ def register(sub) -> None:
                    help="Praat pitch floor (default %(default)s)")
     p.add_argument("--pitch-ceiling-hz", type=float, default=ProsodyConfig.pitch_ceiling_hz,
                    help="Praat pitch ceiling (default %(default)s)")
-    p.add_argument("--representation", choices=("expmap", "euler"), default="expmap",
+    p.add_argument("--representation", choices=REPRESENTATIONS, default=DEFAULT_REPRESENTATION,
                    help="what the model sees of the arms: one exponential map per joint (default; "
                         "no gimbal lock or 360-degree wraps) or the BVH Euler channels")
     p.set_defaults(func=run)

@@ -171,6 +171,7 @@ def _stretches(corpus, model, *, seed: int, gibbs_steps: int, progress: bool) ->
         rec, n = recs[seg.recording], seg.n_frames
         audio, sr = _audio_span(rec, seg.start_frame, n, fps, cache=audio_cache)
         pros = extract_prosody(audio, sr=sr, fps=fps, config=pcfg, n_frames=n)
+        made = None
         values = {"original": np.asarray(seg.full_motion, dtype=np.float64),
                   "neutral": arms_on_body(B.neutral_arms(n, channel_index=corpus.channel_index,
                                                          neutral_pose=corpus.neutral_pose)),
@@ -192,6 +193,7 @@ def _stretches(corpus, model, *, seed: int, gibbs_steps: int, progress: bool) ->
                                           f"the corpus has {skel.n_channels} at {fps:g} fps — evaluate a "
                                           "model trained on this corpus")
             values["generated"] = _fit_length(np.asarray(gen.values, dtype=np.float64), n)
+            made = {"values": gen.values, "seed": seed + k, "gibbs_steps": gibbs_steps}
         # the same recording outside its held-out part, else (a wholly held-out file, as
         # `prepare --holdout-files` makes) the other recordings in name order
         for source in [rec] + sorted((r for r in corpus.recordings if r.stem != rec.stem), key=lambda r: r.stem):
@@ -206,7 +208,7 @@ def _stretches(corpus, model, *, seed: int, gibbs_steps: int, progress: bool) ->
                                             "parts for the mismatched condition") from None
         values["mismatched"] = src[m0: m0 + n]
         out.append({"segment": k, "recording": seg.recording, "start_frame": int(seg.start_frame),
-                    "n_frames": n, "audio": (audio, sr),
+                    "n_frames": n, "audio": (audio, sr), "made": made,
                     "intensity_db": np.asarray(pros.intensity_db, dtype=np.float64),
                     "positions": {c: wpos(v) for c, v in values.items()},
                     "mismatch_positions": wpos(src), "mismatch_exclude": exclude,

@@ -20,10 +20,12 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import soundfile as sf
 
 from ..audio.load import load_audio
 from ..data.prepare import find_pairs
+from ..data.resample import resampled_length
 from ..errors import ConfigError, CorpusError
 from ..motion.bvh import read_bvh, write_bvh
 from ..motion.types import Motion
@@ -39,8 +41,17 @@ class Fold:
     blocks: dict[str, tuple[float, float]]   # recording -> validation block (start_s, end_s)
 
 
+def _training_seconds(motion, audio_s: float, *, holdout_s: float, fps: float) -> float:
+    """Where ``prepare --holdout-s`` ends a recording's training part, in seconds: it trims
+    motion and audio to their common length in ``fps`` frames and holds out the last
+    ``round(holdout_s * fps)`` of them."""
+    n = min(resampled_length(motion.n_frames, src_fps=motion.fps, fps=fps), int(round(audio_s * fps)))
+    return (n - int(round(holdout_s * fps))) / fps
+
+
 def write_folds(data_dir: str | os.PathLike, out_dir: str | os.PathLike, *, n_folds: int = 4,
-                fold_s: float = 10.0, holdout_s: float = 20.0, min_piece_s: float = 2.0) -> list[Fold]:
+                fold_s: float = 10.0, holdout_s: float = 20.0, min_piece_s: float = 2.0,
+                fps: float = 30.0) -> list[Fold]:
     """Write ``n_folds`` fold data folders under ``out_dir`` (``fold0/``, ``fold1/``, ...).
 
     Parameters
@@ -57,6 +68,9 @@ def write_folds(data_dir: str | os.PathLike, out_dir: str | os.PathLike, *, n_fo
         out of every fold.
     min_piece_s : float, s
         Training pieces shorter than this (before or after a block) are dropped.
+    fps : float
+        The frame rate ``prepare`` will use: the training part ends exactly where its
+        ``--holdout-s`` split puts it, and no piece reaches into the test hold-out.
 
     Returns
     -------
@@ -64,16 +78,17 @@ def write_folds(data_dir: str | os.PathLike, out_dir: str | os.PathLike, *, n_fo
     """
     if n_folds < 1:
         raise ConfigError("n_folds", f"must be at least 1, got {n_folds}")
-    if not fold_s > 0 or holdout_s < 0 or min_piece_s < 0:
-        raise ConfigError("fold_s", "fold_s must be > 0, holdout_s and min_piece_s >= 0")
+    if not fold_s > 0:
+        raise ConfigError("fold_s", f"must be > 0, got {fold_s}")
+    if holdout_s < 0 or min_piece_s < 0:
+        raise ConfigError("holdout_s" if holdout_s < 0 else "min_piece_s", "must be >= 0")
     out = Path(out_dir)
     pairs = find_pairs(data_dir)
     recordings = []
     for pair in pairs:
         motion = read_bvh(pair.bvh)
         audio, sr = load_audio(pair.audio)
-        length_s = min(motion.duration_s, audio.shape[0] / sr)
-        train_s = length_s - holdout_s
+        train_s = _training_seconds(motion, audio.shape[0] / sr, holdout_s=holdout_s, fps=fps)
         if train_s < fold_s + min_piece_s:
             raise CorpusError(pair.bvh, f"{train_s:.1f} s before the {holdout_s:g} s hold-out: too short for "
                                         f"a {fold_s:g} s validation block and a {min_piece_s:g} s training piece")
@@ -92,7 +107,9 @@ def write_folds(data_dir: str | os.PathLike, out_dir: str | os.PathLike, *, n_fo
                 a_s, b_s = spans[piece]
                 if piece != "val" and b_s - a_s < min_piece_s:
                     continue
-                a, b = int(round(a_s * motion.fps)), int(round(b_s * motion.fps))
+                # source frames; never a frame at or after the end of the training part
+                a = int(round(a_s * motion.fps))
+                b = min(int(round(b_s * motion.fps)), int(np.ceil(train_s * motion.fps - 1e-6)))
                 name = f"{stem}__{piece}"
                 write_bvh(folder / f"{name}.bvh", Motion(motion.skeleton, motion.values[a:b], motion.frame_time))
                 sf.write(folder / f"{name}.wav", audio[int(round(a / motion.fps * sr)):int(round(b / motion.fps * sr))], sr)

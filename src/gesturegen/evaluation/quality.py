@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..generation.smoothing import wrist_acceleration
+from ..motion.types import Motion
 from . import metrics as M
 from .evaluate import _audio_span, _clip_metrics, _stretches
 
@@ -38,8 +39,8 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = 30, sm
     """Measure ``model`` on ``corpus``'s held-out speech for each seed.
 
     ``stretches``: the held-out stretches :func:`gesturegen.evaluation.evaluate.evaluate` has
-    already built for this corpus (speech, prosody, reference motions), so they are not built
-    again.
+    already built for this corpus (speech, prosody, reference motions, and its own generation,
+    which stands for the seed it was made with), so they are not built again.
 
     Returns
     -------
@@ -78,8 +79,13 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = 30, sm
         rows, arms_all, acc_max = [], [], 0.0
         for k, st in enumerate(stretches):
             audio, sr = st["audio"]
-            gen = model.generate(audio, sr=sr, seed=int(seed) + k, gibbs_steps=gibbs_steps,
-                                 smooth=smooth, correlation=correlation)
+            made = st.get("made")
+            if (made is not None and made["seed"] == int(seed) + k and made["gibbs_steps"] == gibbs_steps
+                    and smooth and isinstance(correlation, str) and correlation == "sample"):
+                gen = Motion(corpus.skeleton, made["values"], 1.0 / fps)      # evaluate's own call, same settings
+            else:
+                gen = model.generate(audio, sr=sr, seed=int(seed) + k, gibbs_steps=gibbs_steps,
+                                     smooth=smooth, correlation=correlation)
             n = min(gen.n_frames, st["n_frames"])
             pos = M.wrist_positions(gen, corpus.wrist_joints)[:n]
             rows.append(_row(_clip_metrics(pos, st["positions"]["original"][:n], st["intensity_db"][:n], **kw)))
@@ -113,7 +119,6 @@ def training_reference(corpus) -> dict:
     of every training segment and the wrist positions of its real arm motion on the neutral
     body (as generation places the arms), with the speed-histogram bins they set."""
     from ..generation.generate import merge_arms
-    from ..motion.types import Motion
 
     fps = float(corpus.fps)
     recs = {r.stem: r for r in corpus.recordings}
