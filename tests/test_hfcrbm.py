@@ -97,7 +97,7 @@ def test_one_generator_for_a_batch_is_spawned_per_chain(model, rng):
         np.testing.assert_allclose(batched[b], single, atol=1e-9)
 
 
-def test_float32_generation_tracks_float64_at_first(model, rng):
+def test_float32_generation_stays_finite_on_float64s_scale(model, rng):
     labels = _labels(rng, 3)
     seed = np.zeros((1, model.stack.n_channels))
     a = model.generate_normalised(seed, labels, rng=1, dtype="float64", mean_field_last=True, init_noise=0.0)

@@ -19,12 +19,18 @@ def _umask_mode(base: int) -> int:
     return base & ~mask
 
 
-def _check_parent(path: Path) -> None:
-    parent = path.parent if str(path.parent) else Path(".")
+def _writable_parent(path: Path) -> Path:
+    """The folder ``path`` would be written in; GestureGenError when it is missing or read-only."""
+    parent = path.parent
     if not parent.is_dir():
         raise GestureGenError(path, f"cannot write: folder {str(parent)!r} does not exist")
     if not os.access(parent, os.W_OK):
         raise GestureGenError(path, f"cannot write: folder {str(parent)!r} is not writable")
+    return parent
+
+
+def _check_parent(path: Path) -> None:
+    _writable_parent(path)
     if path.is_dir():
         raise GestureGenError(path, "cannot write: a folder of that name exists")
 
@@ -39,7 +45,7 @@ def atomic_path(path: str | os.PathLike, *, suffix: str | None = None) -> Iterat
     path = Path(path)
     _check_parent(path)
     suffix = path.suffix if suffix is None else suffix
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".part{suffix}", dir=path.parent or ".")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".part{suffix}", dir=path.parent)
     os.close(fd)
     tmp_path = Path(tmp)
     try:
@@ -66,11 +72,7 @@ def check_output_dir(path: str | os.PathLike, *, overwrite: bool = True) -> Path
     Call it before long work whose result goes to ``path``, so a bad output fails at once.
     """
     path = Path(path)
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise GestureGenError(path, f"cannot write: folder {str(parent)!r} does not exist")
-    if not os.access(parent, os.W_OK):
-        raise GestureGenError(path, f"cannot write: folder {str(parent)!r} is not writable")
+    parent = _writable_parent(path)
     if path.exists() and not path.is_dir():
         raise GestureGenError(path, "cannot write: a file of that name exists (expected a folder)")
     if path.exists() and not overwrite:

@@ -6,6 +6,7 @@ import os
 import shutil
 from pathlib import Path
 
+from .._atomic import check_output_dir
 from ..errors import GestureGenError
 
 
@@ -40,11 +41,7 @@ def run(args) -> int:
     from ..models import GestureModel, load_config, parse_overrides, train
 
     out = Path(args.output)
-    parent = out.parent if str(out.parent) else Path(".")
-    if not parent.is_dir() or not os.access(parent, os.W_OK):
-        raise GestureGenError(out, f"cannot write: folder {str(parent)!r} does not exist or is not writable")
-    if out.exists() and not out.is_dir():
-        raise GestureGenError(out, "cannot write: a file of that name exists (expected a model folder)")
+    check_output_dir(out)           # fail now, not after training
     if args.restarts < 1:
         raise GestureGenError("--restarts", f"must be at least 1, got {args.restarts}")
     if args.restarts > 1 and args.resume:
