@@ -4,15 +4,13 @@ from __future__ import annotations
 
 import shutil
 import sqlite3
-import threading
 from pathlib import Path
 
 import pytest
 
 from gesturegen.study.analyze import analyze
-from gesturegen.study.server import make_server
 from gesturegen.study.store import ANSWERS_DB, CONDITIONS, load_manifest, participant_order
-from test_study_server import make_study
+from _study import make_study, running_server
 
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
@@ -28,12 +26,8 @@ def _chromium() -> str:
 @pytest.fixture
 def live_study(tmp_path):
     study = make_study(tmp_path, n_clips=3)
-    srv = make_server(study, host="127.0.0.1", port=0, quiet=True)
-    thread = threading.Thread(target=srv.serve_forever, kwargs={"poll_interval": 0.02}, daemon=True)
-    thread.start()
-    yield study, f"http://127.0.0.1:{srv.server_address[1]}"
-    srv.shutdown()
-    srv.server_close()
+    with running_server(study) as base:
+        yield study, base
 
 
 def _wait_clip(page, clip: str) -> None:
