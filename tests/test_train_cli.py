@@ -61,6 +61,10 @@ def test_toml_and_overrides_resolve_with_types(tmp_path):
     (["dtype=float16"], "dtype"),
     (["crbm.n_hidden=0"], ">= 1"),
     (["noequals"], "key=value"),
+    (["fcrbm.rollout_depth=-1"], "rollout_depth.*>= 0"),
+    (["fcrbm.rollout_share=1.5"], r"rollout_share.*\[0, 1\]"),
+    (["fcrbm.rollout_every=0"], "rollout_every.*>= 1"),
+    (["fcrbm.rollout_gibbs_steps=0"], "rollout_gibbs_steps.*>= 1"),
 ])
 def test_bad_settings_raise_config_error(settings, match):
     with pytest.raises(ConfigError, match=match):
@@ -171,9 +175,17 @@ class _Stop(Exception):
     pass
 
 
-@pytest.mark.parametrize("stop_layer, stop_epoch", [("crbm", 2), ("crbm", 4), ("fcrbm", 1)])
-def test_stopped_and_resumed_training_is_bit_identical(corpus, tmp_path, stop_layer, stop_epoch):
-    cfg = tiny_config(crbm__epochs=4, fcrbm__epochs=3, crbm__sparsity_cost=0.1, checkpoint_every=1)
+# the self-fed histories are recomputed at FCRBM epochs 1 and 3; a stop after epoch 2 resumes
+# between two recomputations, from the histories the checkpoint holds
+ROLLOUT = {"fcrbm__epochs": 5, "fcrbm__rollout_depth": 2, "fcrbm__rollout_start": 1,
+           "fcrbm__rollout_every": 2, "fcrbm__rollout_gibbs_steps": 3}
+
+
+@pytest.mark.parametrize("stop_layer, stop_epoch, extra", [
+    ("crbm", 2, {}), ("crbm", 4, {}), ("fcrbm", 1, {}), ("fcrbm", 2, ROLLOUT), ("fcrbm", 3, ROLLOUT)])
+def test_stopped_and_resumed_training_is_bit_identical(corpus, tmp_path, stop_layer, stop_epoch, extra):
+    cfg = tiny_config(**{"crbm__epochs": 4, "fcrbm__epochs": 3, "crbm__sparsity_cost": 0.1,
+                         "checkpoint_every": 1, **extra})
     whole = train(corpus, cfg, seed=5, progress=False)
 
     def stop(layer, epoch, err):

@@ -70,6 +70,16 @@ class FCRBMConfig:
     momentum: float = 0.9          # momentum of all parameter updates
     weight_decay: float = 2e-4     # L2 on weight matrices only (never on biases)
     init_std: float = 0.01         # std of the initial factor weights; label gains start ~N(0, 1)
+    # self-fed histories (gesturegen.models.rollout): from epoch rollout_start on, a share
+    # rollout_share of the training frames (drawn anew every epoch) gets as its history the
+    # model's own rollout_depth-pass predictions (rollout_gibbs_steps Gibbs steps each, as in
+    # generation), recomputed every rollout_every epochs; the target stays the real frame.
+    # rollout_depth = 0 is the paper's training (real histories only).
+    rollout_depth: int = 0
+    rollout_share: float = 0.5
+    rollout_start: int = 450
+    rollout_every: int = 10
+    rollout_gibbs_steps: int = 30
 
 
 @dataclass(frozen=True)
@@ -172,6 +182,15 @@ def _validate(cfg: TrainConfig) -> None:
             v = getattr(c, name)
             if not (v >= 0 and v < float("inf")):
                 raise ConfigError(f"{layer}.{name}", f"must be a finite number >= 0, got {v}")
+        if layer == "fcrbm":
+            for name in ("rollout_depth", "rollout_start"):
+                if getattr(c, name) < 0:
+                    raise ConfigError(f"fcrbm.{name}", f"must be >= 0, got {getattr(c, name)}")
+            for name in ("rollout_every", "rollout_gibbs_steps"):
+                if getattr(c, name) < 1:
+                    raise ConfigError(f"fcrbm.{name}", f"must be >= 1, got {getattr(c, name)}")
+            if not 0 <= c.rollout_share <= 1:
+                raise ConfigError("fcrbm.rollout_share", f"must be in [0, 1], got {c.rollout_share}")
         if not 0 <= c.momentum < 1:
             raise ConfigError(f"{layer}.momentum", f"must be in [0, 1), got {c.momentum}")
         if layer == "crbm":

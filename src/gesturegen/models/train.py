@@ -5,12 +5,15 @@
    the autoregressive weights, optional sparsity (see :mod:`.crbm`).
 2. The CRBM is frozen; its hidden probabilities of every segment are the FCRBM's visible
    data, with ``m`` frames of history inside the segment and the frame's label vector.
+   Optionally (``fcrbm.rollout_depth > 0``) part of those histories are, later in training,
+   the FCRBM's own multi-step predictions (:mod:`.rollout`).
 
 One ``numpy.random.Generator`` (from ``seed``) draws everything: initial weights, the
 mini-batch order of every epoch and the CD samples. A checkpoint (``checkpoint.npz`` +
 ``checkpoint.json``, no pickle) is written every ``checkpoint_every`` epochs and at the end
 of each layer; it holds the parameters, the momentum terms, the sparsity running mean,
-the epoch and the generator's state, so a resumed run is bit-identical to an uninterrupted one.
+the epoch, the generator's state and the current self-fed histories, so a resumed run is
+bit-identical to an uninterrupted one.
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ from .crbm import CRBM, WEIGHTS as CRBM_WEIGHTS, history_windows
 from .fcrbm import AUTOREGRESSIVE as FCRBM_AUTOREGRESSIVE, FCRBM, WEIGHTS as FCRBM_WEIGHTS
 from .hfcrbm import HFCRBM
 from .model import GestureModel
+from .rollout import self_fed_pasts
 
 CHECKPOINT_FORMAT = "gesturegen-checkpoint"
 CHECKPOINT_VERSION = 1
@@ -64,10 +68,11 @@ def _stack_windows(pairs):
 class _Layer:
     """The mutable training state of one layer: parameters, momentum, sparsity mean, epoch."""
 
-    def __init__(self, model, *, velocity=None, q=None, epoch: int = 0, errors=None):
+    def __init__(self, model, *, velocity=None, q=None, epoch: int = 0, errors=None, fed=None):
         self.model = model
         self.velocity = velocity if velocity is not None else {k: np.zeros_like(v) for k, v in model.params.items()}
         self.q = q
+        self.fed = fed          # the FCRBM's current self-fed histories (None until the first)
         self.epoch = epoch
         self.errors = list(errors or [])
         self._scratch = {}
@@ -126,6 +131,20 @@ def _fcrbm_epoch(layer: _Layer, v, past, y, cfg, rng) -> float:
     return err / N
 
 
+def _histories(layer: _Layer, tops, past, cfg, rng) -> np.ndarray:
+    """The FCRBM's training histories for the coming epoch: the real ones, or, from epoch
+    ``rollout_start`` on, a fresh random share ``rollout_share`` of rows taken from the
+    self-fed histories (recomputed every ``rollout_every`` epochs, see :mod:`.rollout`)."""
+    e = layer.epoch
+    if not (cfg.rollout_depth and cfg.rollout_share) or e < cfg.rollout_start:
+        return past
+    if layer.fed is None or (e - cfg.rollout_start) % cfg.rollout_every == 0:
+        layer.fed = self_fed_pasts(layer.model, tops, depth=cfg.rollout_depth,
+                                   gibbs_steps=cfg.rollout_gibbs_steps, rng=rng)
+    take = rng.random(past.shape[0]) < cfg.rollout_share
+    return np.where(take[:, None], layer.fed, past)
+
+
 def _check_finite(err: float, layer: str, epoch: int) -> None:
     if not np.isfinite(err):
         raise ModelError(None, f"training diverged in the {layer} at epoch {epoch} (non-finite "
@@ -141,6 +160,8 @@ def _save_checkpoint(path: Path, *, phase: str, crbm: _Layer, fcrbm: _Layer | No
     if fcrbm is not None:
         arrays.update({f"fcrbm_{k}": v for k, v in fcrbm.model.params.items()})
         arrays.update({f"fcrbm_vel_{k}": v for k, v in fcrbm.velocity.items()})
+        if fcrbm.fed is not None:
+            arrays["fcrbm_fed"] = fcrbm.fed
     info = dict(meta, format=CHECKPOINT_FORMAT, format_version=CHECKPOINT_VERSION, phase=phase,
                 crbm_epoch=crbm.epoch, crbm_errors=crbm.errors,
                 fcrbm_epoch=fcrbm.epoch if fcrbm else 0, fcrbm_errors=fcrbm.errors if fcrbm else [],
@@ -172,9 +193,10 @@ def _load_checkpoint(path: Path, meta: dict):
                     q=arrays.get("crbm_q"), epoch=info["crbm_epoch"], errors=info["crbm_errors"])
         fl = None
         if info["phase"] == "fcrbm":
-            fc = FCRBM({k[6:]: v for k, v in arrays.items() if k.startswith("fcrbm_") and not k.startswith("fcrbm_vel_")})
+            fc = FCRBM({k[6:]: v for k, v in arrays.items()
+                        if k.startswith("fcrbm_") and not k.startswith(("fcrbm_vel_", "fcrbm_fed"))})
             fl = _Layer(fc, velocity={k: arrays[f"fcrbm_vel_{k}"] for k in fc.params},
-                        epoch=info["fcrbm_epoch"], errors=info["fcrbm_errors"])
+                        epoch=info["fcrbm_epoch"], errors=info["fcrbm_errors"], fed=arrays.get("fcrbm_fed"))
         rng = np.random.Generator(np.random.PCG64())
         rng.bit_generator.state = info["rng_state"]
     except (KeyError, TypeError, ValueError) as exc:
@@ -278,7 +300,7 @@ def train(corpus, config: TrainConfig | None = None, *, seed: int = 0, progress:
     with tqdm(total=fcfg.epochs, initial=fcrbm_l.epoch, desc="FCRBM", file=sys.stderr,
               disable=not progress, unit="epoch", dynamic_ncols=True) as bar:
         while fcrbm_l.epoch < fcfg.epochs:
-            err = _fcrbm_epoch(fcrbm_l, v_t, past_t, y_t, fcfg, rng)
+            err = _fcrbm_epoch(fcrbm_l, v_t, _histories(fcrbm_l, tops, past_t, fcfg, rng), y_t, fcfg, rng)
             _check_finite(err, "fcrbm", fcrbm_l.epoch + 1)
             fcrbm_l.epoch += 1
             fcrbm_l.errors.append(err)
