@@ -26,10 +26,10 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 HOLDOUT_S = 20.0   # DATA.md: the last 20.0 s are held out
 QUALITY_SEEDS = (0, 1, 2)
-# runs compared on the training speech (gesturegen.models.restarts). The shipped model is one
-# run (seed 0): with 4 the kept run (seed 1) was livelier on the held-out 20 s (wrist-speed std
-# 60-67 % of the original's, Hellinger 0.22) but lost the speech (r 0.23 / -0.10 / 0.42)
-RESTARTS = 1
+# runs compared on the training speech (gesturegen.models.restarts). With the self-fed top
+# layer the run kept by that check had, on the four validation folds, r 0.42 and Hellinger 0.23
+# against 0.37 and 0.24 for any seed (docs/model-selection.md); the shipped model is seed 1 of 4
+RESTARTS = 4
 
 
 def main(argv=None) -> int:
