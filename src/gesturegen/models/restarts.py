@@ -15,6 +15,9 @@ part, four runs, the kept one was livelier on the unseen 20 s than the shipped s
 (std 60–67 % against 41–58 %, Hellinger 0.22 against 0.25–0.30) but followed the speech
 less (r 0.23 / −0.10 / 0.42 against 0.60 / 0.10 / 0.42): the check sees liveliness, not
 synchrony (the training-speech synchrony did not predict the validation one, 2 folds of 4).
+With the self-fed top layer (``fcrbm.rollout_depth=16``, the default since) the kept run had
+validation r 0.42, std 77 %, Hellinger 0.23 against 0.37, 77 %, 0.24 for any seed, and the
+shipped model is the kept run of four.
 """
 
 from __future__ import annotations
