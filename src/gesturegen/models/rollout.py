@@ -23,14 +23,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .crbm import history_windows
 from .fcrbm import FCRBM
-
-
-def _windows(seq: np.ndarray, order: int, n: int) -> np.ndarray:
-    """The ``n`` windows of ``order`` consecutive rows of ``seq``, flattened: (n, order * V)."""
-    V = seq.shape[1]
-    win = np.lib.stride_tricks.sliding_window_view(seq, (order, V))[:n, 0]
-    return np.ascontiguousarray(win.reshape(n, order * V))
 
 
 def self_fed_pasts(fcrbm: FCRBM, segments, *, depth: int, gibbs_steps: int,
@@ -60,10 +54,8 @@ def self_fed_pasts(fcrbm: FCRBM, segments, *, depth: int, gibbs_steps: int,
         n = v.shape[0]
         real = np.concatenate([past[0].reshape(m, V), v]) if n else np.empty((0, V), v.dtype)
         seq = real
-        for _ in range(depth):
-            if not n:
-                break
-            pred = fcrbm.predict(_windows(seq, m, n), y, steps=gibbs_steps, rng=rng)
+        for _ in range(depth if n else 0):
+            pred = fcrbm.predict(history_windows(seq, m)[1], y, steps=gibbs_steps, rng=rng)
             seq = np.concatenate([real[:m], pred.astype(real.dtype, copy=False)])
-        out.append(_windows(seq, m, n) if n else np.empty((0, m * V), past.dtype))
+        out.append(history_windows(seq, m)[1] if n else np.empty((0, m * V), past.dtype))
     return np.concatenate(out)
