@@ -77,8 +77,9 @@ class FCRBMConfig:
     # rollout_depth = 0 is the paper's training (real histories only). Measured on four
     # validation blocks of the ZEGGS training part (docs/model-selection.md): depth 16, four
     # training seeds, r 0.37, wrist-speed std 77 % of the original's, Hellinger 0.24; depth 0,
-    # two seeds, 0.22, 73 %, 0.31. Training takes about 2x as long (on strictly periodic
-    # synthetic motion it made generation go still: compare with 0 on such data).
+    # two seeds, 0.22, 73 %, 0.31; but jerkier, mean wrist jerk 3.6x the person's against 1.3x
+    # (depth 3: 1.1x, calmer). Training takes about 2x as long (on strictly periodic synthetic
+    # motion it made generation go still: compare with 0 on such data).
     rollout_depth: int = 16
     rollout_share: float = 0.5
     rollout_start: int = 450
