@@ -302,7 +302,7 @@ def test_wholly_held_out_file_takes_mismatched_motion_from_another_recording(syn
     assert whole["original"]["sync_r"] > whole["mismatched"]["sync_r"] + 0.3
     # the mismatched numbers are those of that part of the training take
     from gesturegen.evaluation import metrics as M
-    from gesturegen.evaluation.evaluate import _clip_metrics
+    from gesturegen.evaluation.evaluate import _clip_metrics, _reference_histograms
 
     pos = lambda v: M.wrist_positions(Motion(_skeleton(), v, 1.0 / FPS), c.wrist_joints)
     ref = pos(values[cut:])
@@ -310,7 +310,7 @@ def test_wholly_held_out_file_takes_mismatched_motion_from_another_recording(syn
           "accel_edges": M.histogram_edges(M.wrist_acceleration(ref, fps=FPS))}
     intensity = extract_prosody(audio[int(cut / FPS * sr):].astype(np.float32), sr=sr, fps=FPS,
                                 n_frames=HOLDOUT).intensity_db
-    own = _clip_metrics(pos(values[m0: m0 + HOLDOUT]), ref, intensity, **kw)
+    own = _clip_metrics(pos(values[m0: m0 + HOLDOUT]), _reference_histograms(ref, **kw), intensity, **kw)
     assert whole["mismatched"]["hellinger_speed"] == pytest.approx(own["hellinger_speed"], abs=1e-12)
     assert whole["mismatched"]["sync_r"] == pytest.approx(own["sync_r"], abs=1e-9)
 

@@ -7,6 +7,7 @@ import pytest
 
 from _models_synthetic import sinusoid_corpus, tiny_config
 from gesturegen.models import train
+from gesturegen.models.crbm import history_windows
 from gesturegen.models.fcrbm import FCRBM
 from gesturegen.models.rollout import self_fed_pasts
 
@@ -15,20 +16,17 @@ def _segments(fc: FCRBM, lengths, seed=0):
     """Random top-layer training frames (v, past, y) of segments of the given lengths, built
     from one real sequence per segment, as HFCRBM.top_windows builds them."""
     rng = np.random.default_rng(seed)
-    m, V = fc.order, fc.n_visible
     out = []
     for n in lengths:
-        seq = rng.random((n + m, V))
-        win = np.lib.stride_tricks.sliding_window_view(seq, (m, V))[:n, 0].reshape(n, m * V)
-        out.append((seq[m:].copy(), win.copy(), rng.standard_normal((n, fc.n_labels))))
+        v, past = history_windows(rng.random((n + fc.order, fc.n_visible)), fc.order)
+        out.append((v, past, rng.standard_normal((n, fc.n_labels))))
     return out
 
 
 @pytest.fixture(scope="module")
 def fcrbm():
-    rng = np.random.default_rng(3)
-    fc = FCRBM.initialise(7, 5, n_hidden=6, order=3, factors=4, features=3, rng=rng, init_std=0.5)
-    return fc
+    return FCRBM.initialise(7, 5, n_hidden=6, order=3, factors=4, features=3,
+                            rng=np.random.default_rng(3), init_std=0.5)
 
 
 def test_depth_zero_is_the_real_history(fcrbm):

@@ -124,9 +124,26 @@ def _mismatch_source(corpus, recording, cache: dict) -> tuple[np.ndarray, list, 
     return out
 
 
-def _clip_metrics(pos: np.ndarray, ref: np.ndarray, intensity_db: np.ndarray, *, fps: float,
-                  speed_edges: np.ndarray, accel_edges: np.ndarray) -> dict:
-    """The per-clip metrics of wrist positions ``pos`` (n, J, 3) against the original ``ref``."""
+def _metric_bins(stretches: list[dict], fps: float) -> dict:
+    """The keywords of :func:`_clip_metrics` for these stretches: ``fps`` and the speed and
+    acceleration histogram bins, set by the original motion of all of them together."""
+    orig_all = np.concatenate([s["positions"]["original"] for s in stretches])
+    return {"fps": fps, "speed_edges": M.histogram_edges(M.wrist_speed(orig_all, fps=fps)),
+            "accel_edges": M.histogram_edges(M.wrist_acceleration(orig_all, fps=fps))}
+
+
+def _reference_histograms(ref: np.ndarray, *, fps: float, speed_edges: np.ndarray,
+                          accel_edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The original's wrist-speed and acceleration histograms, computed once for all the
+    conditions compared with it."""
+    return (M.histogram(M.wrist_speed(ref, fps=fps), bin_edges=speed_edges),
+            M.histogram(M.wrist_acceleration(ref, fps=fps), bin_edges=accel_edges))
+
+
+def _clip_metrics(pos: np.ndarray, ref_hists: tuple[np.ndarray, np.ndarray], intensity_db: np.ndarray, *,
+                  fps: float, speed_edges: np.ndarray, accel_edges: np.ndarray) -> dict:
+    """The per-clip metrics of wrist positions ``pos`` (n, J, 3) against the original, whose
+    histograms are ``ref_hists`` (:func:`_reference_histograms`)."""
     speed = M.wrist_speed(pos, fps=fps)                       # (n, J)
     summed = speed.sum(axis=1)
     accel = M.wrist_acceleration(pos, fps=fps)
@@ -134,9 +151,8 @@ def _clip_metrics(pos: np.ndarray, ref: np.ndarray, intensity_db: np.ndarray, *,
     beats = M.motion_beats(summed, fps=fps)
     peaks = M.prosody_peaks(intensity_db, fps=fps)
     hist = M.histogram(speed, bin_edges=speed_edges)
-    h_speed = M.hellinger_distance(hist, M.histogram(M.wrist_speed(ref, fps=fps), bin_edges=speed_edges))
-    h_accel = M.hellinger_distance(M.histogram(accel, bin_edges=accel_edges),
-                                   M.histogram(M.wrist_acceleration(ref, fps=fps), bin_edges=accel_edges))
+    h_speed = M.hellinger_distance(hist, ref_hists[0])
+    h_accel = M.hellinger_distance(M.histogram(accel, bin_edges=accel_edges), ref_hists[1])
     return {"sync_r": sync["r"], "sync_lag_s": sync["lag_s"],
             "beat_alignment": M.beat_alignment(beats, peaks),
             "speed_std_cm_s": float(summed.std()), "mean_speed_cm_s": float(summed.mean()),
@@ -294,14 +310,11 @@ def evaluate(corpus, model=None, *, n_clips: int = N_CLIPS, clip_s: tuple[float,
     stretches, notes = _stretches(corpus, model, seed=seed, gibbs_steps=gibbs_steps, progress=progress)
     conds = [c for c in CONDITIONS if all(c in s["positions"] for s in stretches)]
 
-    orig_all = np.concatenate([s["positions"]["original"] for s in stretches])
-    speed_edges = M.histogram_edges(M.wrist_speed(orig_all, fps=fps))
-    accel_edges = M.histogram_edges(M.wrist_acceleration(orig_all, fps=fps))
-    kw = {"fps": fps, "speed_edges": speed_edges, "accel_edges": accel_edges}
+    kw = _metric_bins(stretches, fps)
 
     whole = []
     for st in stretches:
-        ref = st["positions"]["original"]
+        ref = _reference_histograms(st["positions"]["original"], **kw)
         res = {c: _clip_metrics(st["positions"][c], ref, st["intensity_db"], **kw) for c in conds}
         whole.append({"recording": st["recording"], "start_frame": st["start_frame"],
                       "n_frames": st["n_frames"], "seconds": st["n_frames"] / fps,
@@ -320,7 +333,7 @@ def evaluate(corpus, model=None, *, n_clips: int = N_CLIPS, clip_s: tuple[float,
         st = stretches[clip["segment"]]
         a, n = clip["start_frame"], clip["n_frames"]
         intensity = st["intensity_db"][a: a + n]
-        ref = st["positions"]["original"][a: a + n]
+        ref = _reference_histograms(st["positions"]["original"][a: a + n], **kw)
         for c in conds:
             if c == "mismatched":
                 m = clip["mismatch_start"]
@@ -353,7 +366,7 @@ def evaluate(corpus, model=None, *, n_clips: int = N_CLIPS, clip_s: tuple[float,
                    "motion_beat_prominence_cm_s": M.MOTION_BEAT_PROMINENCE_CM_S,
                    "prosody_peak_prominence_db": M.PROSODY_PEAK_PROMINENCE_DB,
                    "kinetic_window_s": M.KINETIC_WINDOW_S, "kinetic_hop_s": M.KINETIC_HOP_S,
-                   "speed_bin_edges_cm_s": speed_edges.tolist(), "accel_bin_edges_cm_s2": accel_edges.tolist(),
+                   "speed_bin_edges_cm_s": kw["speed_edges"].tolist(), "accel_bin_edges_cm_s2": kw["accel_edges"].tolist(),
                    "model": None if model is None else (model_label or type(model).__name__)},
         "conditions": conds,
         "clips": [dict(c, recording=stretches[c["segment"]]["recording"],

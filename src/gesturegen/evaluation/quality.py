@@ -24,7 +24,7 @@ import numpy as np
 from ..generation.smoothing import wrist_acceleration
 from ..motion.types import Motion
 from . import metrics as M
-from .evaluate import _audio_span, _clip_metrics, _stretches
+from .evaluate import _audio_span, _clip_metrics, _metric_bins, _reference_histograms, _stretches
 
 REFERENCE_CONDITIONS = ("original", "mismatched", "segment_selection")
 
@@ -52,9 +52,8 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = 30, sm
     fps = float(corpus.fps)
     if stretches is None:
         stretches, _ = _stretches(corpus, None, seed=0, gibbs_steps=gibbs_steps, progress=False)
-    orig_all = np.concatenate([s["positions"]["original"] for s in stretches])
-    kw = {"fps": fps, "speed_edges": M.histogram_edges(M.wrist_speed(orig_all, fps=fps)),
-          "accel_edges": M.histogram_edges(M.wrist_acceleration(orig_all, fps=fps))}
+    kw = _metric_bins(stretches, fps)
+    refs = [_reference_histograms(st["positions"]["original"], **kw) for st in stretches]
     train = np.concatenate([s.motion for s in corpus.train_segments()])
     lo, hi = train.min(axis=0), train.max(axis=0)
     span = np.maximum(hi - lo, 1e-9)
@@ -66,8 +65,8 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = 30, sm
 
     reference = {}
     for c in REFERENCE_CONDITIONS:
-        rows = [_row(_clip_metrics(st["positions"][c], st["positions"]["original"], st["intensity_db"], **kw))
-                for st in stretches if c in st["positions"]]
+        rows = [_row(_clip_metrics(st["positions"][c], ref, st["intensity_db"], **kw))
+                for st, ref in zip(stretches, refs) if c in st["positions"]]
         if rows:
             reference[c] = {name: float(np.mean([r[name] for r in rows])) for name in rows[0]}
     # the real held-out motion against the same training range: how far people themselves go
@@ -88,7 +87,8 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = 30, sm
                                      smooth=smooth, correlation=correlation)
             n = min(gen.n_frames, st["n_frames"])
             pos = M.wrist_positions(gen, corpus.wrist_joints)[:n]
-            rows.append(_row(_clip_metrics(pos, st["positions"]["original"][:n], st["intensity_db"][:n], **kw)))
+            ref = refs[k] if n == st["n_frames"] else _reference_histograms(st["positions"]["original"][:n], **kw)
+            rows.append(_row(_clip_metrics(pos, ref, st["intensity_db"][:n], **kw)))
             arms_all.append(model.codec.encode(gen.values[:n][:, cols]))
             acc_max = max(acc_max, float(wrist_acceleration(pos, fps=fps).max()))
         row = {name: float(np.mean([r[name] for r in rows])) for name in rows[0]}

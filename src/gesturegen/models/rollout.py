@@ -49,13 +49,14 @@ def self_fed_pasts(fcrbm: FCRBM, segments, *, depth: int, gibbs_steps: int,
     np.ndarray [shape=(sum N, m*V)]: the histories, in the order of ``segments``' rows.
     """
     m, V = fcrbm.order, fcrbm.n_visible
-    out = []
+    out = [np.empty((0, m * V), fcrbm.dtype)]
     for v, past, y in segments:
-        n = v.shape[0]
-        real = np.concatenate([past[0].reshape(m, V), v]) if n else np.empty((0, V), v.dtype)
+        if not len(v):
+            continue                     # a segment without training frames has no history
+        real = np.concatenate([past[0].reshape(m, V), v])   # the sequence the windows came from
         seq = real
-        for _ in range(depth if n else 0):
+        for _ in range(depth):
             pred = fcrbm.predict(history_windows(seq, m)[1], y, steps=gibbs_steps, rng=rng)
             seq = np.concatenate([real[:m], pred.astype(real.dtype, copy=False)])
-        out.append(history_windows(seq, m)[1] if n else np.empty((0, m * V), past.dtype))
+        out.append(history_windows(seq, m)[1])
     return np.concatenate(out)
