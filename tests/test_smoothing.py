@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from gesturegen.errors import ConfigError
-from gesturegen.generation.smoothing import (FILTER_WEIGHTS, SPIKE_RATIOS, smooth_motion,
-                                             wrist_acceleration, wrist_position_fn)
+from gesturegen.generation.smoothing import (FILTER_WEIGHTS, RECHECK_STEPS, SPIKE_RATIOS,
+                                             smooth_motion, wrist_acceleration, wrist_position_fn)
 from gesturegen.motion.kinematics import forward_kinematics
 from gesturegen.motion.types import Skeleton
 
@@ -115,6 +115,62 @@ def test_injected_spike_is_brought_under_threshold(jump_deg, last_r):
         cand[60] = e + (1 - rr) * (spiky[60] - e)
         assert accel_of(cand)[60] > threshold
     assert np.abs(out[60, 0] - x[60, 0]) < 0.5 * jump_deg
+
+
+def _filter_pushed_over(seed: int = 1):
+    """A slow motion with a spike at frame 61 that makes the filtered frame 59 (x_{t+2} enters
+    its filter at 1/30) end above the threshold although its own acceleration is under it."""
+    x = smooth_arms(120, seed=seed)
+    threshold = accel_of(x).max()
+    spiky = x.copy()
+    spiky[61, 0] += 30.0
+    return spiky, threshold
+
+
+def test_paper_filter_can_end_above_the_threshold_and_recheck_pulls_it_back():
+    spiky, threshold = _filter_pushed_over()
+    paper, spikes = smooth_motion(spiky, planar_wrists, fps=FPS, threshold=threshold,
+                                  recheck=False, return_spikes=True)
+    assert not spikes[59] and accel_of(paper)[59] > threshold        # the paper's branch, unchecked
+    np.testing.assert_allclose(paper[59], filter_formula(paper, spiky, 59), atol=1e-10)
+
+    out, spikes2 = smooth_motion(spiky, planar_wrists, fps=FPS, threshold=threshold,
+                                 return_spikes=True)
+    np.testing.assert_array_equal(out[:59], paper[:59])               # nothing earlier changes
+    assert not spikes2[59]
+    assert accel_of(out)[59] <= threshold
+    # the first share s of the way back to the raw frame whose frame passes
+    f = filter_formula(out, spiky, 59)
+    steps = np.append(RECHECK_STEPS, 1.0)                             # 1: the raw frame
+    s = (out[59, 0] - f[0]) / (spiky[59, 0] - f[0])
+    k = int(np.argmin(np.abs(steps - s)))
+    assert s == pytest.approx(steps[k], abs=1e-9)
+    np.testing.assert_allclose(out[59], f + steps[k] * (spiky[59] - f), atol=1e-9)
+    for ss in steps[:k]:
+        cand = out.copy()
+        cand[59] = f + ss * (spiky[59] - f)
+        assert accel_of(cand)[59] > threshold
+
+
+def test_with_recheck_only_frames_at_the_loop_limit_stay_above():
+    paper_above = 0
+    for seed in range(6):
+        rng = np.random.default_rng(seed)
+        x = smooth_arms(200, seed=seed)
+        threshold = accel_of(x).max()
+        spiky = x.copy()
+        frames = rng.choice(np.arange(5, 195), size=12, replace=False)
+        spiky[frames] += rng.normal(0.0, 12.0, size=(12, 4))
+        assert accel_of(spiky).max() > 2 * threshold
+        paper = smooth_motion(spiky, planar_wrists, fps=FPS, threshold=threshold, recheck=False)
+        paper_above += int(np.sum(accel_of(paper) > threshold))
+        out, spikes = smooth_motion(spiky, planar_wrists, fps=FPS, threshold=threshold,
+                                    return_spikes=True)
+        extrapolated = np.zeros(len(out), dtype=bool)
+        extrapolated[2:] = np.all(np.abs(out[2:] - (2 * out[1:-1] - out[:-2])) < 1e-9, axis=1)
+        at_limit = spikes & extrapolated
+        assert np.all(accel_of(out)[~at_limit] <= threshold * (1 + 1e-9))
+    assert paper_above > 0          # the paper's algorithm alone leaves some frames above
 
 
 def test_spike_branch_ends_at_the_extrapolation_when_nothing_passes():

@@ -25,6 +25,15 @@ For each frame t (in time order, using the already smoothed frames t−1 and t�
   ``x'_t = 0.8 x_t + (x'_{t−1} + x_{t+1})/15 + (x'_{t−2} + x_{t+2})/30``
   (weights 0.8 + 2/15 + 2/30 = 1, so a constant signal is unchanged).
 
+- **re-check** (``recheck=True``, our addition, the default): the paper sends a frame to the
+  filter when its own acceleration is under the threshold, but the filter mixes in the raw
+  next two frames, and when those are a spike the filtered frame can end above it (on the
+  shipped model's held-out speech one frame in 600 did, at 1.16x). Such a frame is pulled
+  back towards its raw value, which is under the threshold, in steps of a tenth:
+  ``x'_t = f + s (x_t − f)`` for s = 0.1, 0.2, …, 1 with f the filtered frame, the first
+  s whose frame is under the threshold. ``recheck=False`` is the paper's algorithm as
+  written.
+
 Boundaries: frames 0 and 1 have no acceleration (it needs two previous frames) and are kept
 as they are (in generation they are the seed pose). In the last two frames the filter's
 missing x_{t+1}, x_{t+2} are the last input frame repeated.
@@ -44,12 +53,14 @@ from ..errors import ConfigError
 from ..motion.types import Skeleton
 
 __all__ = ["smooth_motion", "wrist_acceleration", "wrist_position_fn",
-           "FILTER_WEIGHTS", "SPIKE_RATIOS"]
+           "FILTER_WEIGHTS", "SPIKE_RATIOS", "RECHECK_STEPS"]
 
 # Paper, section 3.5: weights of x_t, (x'_{t-1}, x_{t+1}), (x'_{t-2}, x_{t+2}).
 FILTER_WEIGHTS = (0.8, 1.0 / 15.0, 1.0 / 30.0)
 # Paper, section 3.5: r = 0.2, 0.3, ... while r < 1 (see the module docstring for the last).
 SPIKE_RATIOS = np.round(np.arange(2, 11) / 10.0, 12)    # 0.2 ... 1.0, nine values
+# Re-check of a filtered frame above the threshold: shares of the way back to the raw frame.
+RECHECK_STEPS = np.round(np.arange(1, 10) / 10.0, 12)   # 0.1 ... 0.9; 1.0 is the raw frame
 
 WristFn = Callable[[np.ndarray], np.ndarray]
 
@@ -217,7 +228,7 @@ def _check(x: np.ndarray, fps: float, threshold: float) -> np.ndarray:
 
 
 def smooth_motion(x: np.ndarray, wrist_fn: WristFn, *, fps: float, threshold: float,
-                  return_spikes: bool = False):
+                  recheck: bool = True, return_spikes: bool = False):
     """Smooth generated arm rotations as the paper's section 3.5 does.
 
     Parameters
@@ -232,6 +243,9 @@ def smooth_motion(x: np.ndarray, wrist_fn: WristFn, *, fps: float, threshold: fl
     threshold : float, file units/s²
         Largest acceptable wrist acceleration: the largest one in the training motion
         (``Corpus.max_wrist_accel``, measured by :func:`wrist_acceleration`).
+    recheck : bool
+        Pull a filtered frame that ends above the threshold back towards its raw value (see
+        the module docstring); False runs the paper's algorithm exactly as written.
     return_spikes : bool
         Also return which frames took the spike (while-loop) branch.
 
@@ -263,6 +277,7 @@ def smooth_motion(x: np.ndarray, wrist_fn: WristFn, *, fps: float, threshold: fl
     w0, w1, w2 = FILTER_WEIGHTS
     x_ahead = np.concatenate([x, x[-1:], x[-1:]])                         # (T + 2, C)
     keep = (1.0 - SPIKE_RATIOS)[:, None]                                  # (9, 1)
+    back = RECHECK_STEPS[:, None]                                         # (9, 1)
 
     for t in range(2, n_frames):
         p_ext = 2.0 * p[t - 1] - p[t - 2]                                 # (W, 3)
@@ -280,4 +295,12 @@ def smooth_motion(x: np.ndarray, wrist_fn: WristFn, *, fps: float, threshold: fl
             out[t] = (w0 * x[t] + w1 * (out[t - 1] + x_ahead[t + 1])
                       + w2 * (out[t - 2] + x_ahead[t + 2]))
             p[t] = wrist_fn(out[t])
+            d = p[t] - p_ext
+            if recheck and (d * d).sum(axis=-1).max() > limit2:
+                cand = out[t] + back * (x[t] - out[t])                    # (9, C): s = .1 … .9
+                pc = wrist_fn(cand)
+                dc = pc - p_ext
+                ok = np.flatnonzero((dc * dc).sum(axis=-1).max(axis=-1) <= limit2)
+                # s = 1 is the raw frame, under the threshold: that is why it was filtered
+                out[t], p[t] = (cand[ok[0]], pc[ok[0]]) if ok.size else (x[t], p_raw[t])
     return (out, spikes) if return_spikes else out
