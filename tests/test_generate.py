@@ -133,6 +133,31 @@ def test_smoothing_lowers_wrist_acceleration(model, speech):
     assert np.mean(acc_smooth) < np.mean(acc_raw)
 
 
+def test_smoothing_modes_match_the_smoothing_function(model, model_dir, speech, tmp_path):
+    from gesturegen.generation import smooth_motion
+
+    raw = generate(model, speech, seed=0, smooth=False).values[:, model.channel_index]
+    fn = wrist_position_fn(model.skeleton, model.channel_index, model.neutral_pose, model.wrist_joints)
+    kw = dict(fps=model.fps, threshold=model.max_wrist_accel)
+    expect = {}
+    for mode, recheck in ((True, True), ("paper", False)):
+        got = generate(model, speech, seed=0, smooth=mode).values[:, model.channel_index]
+        expect[mode] = smooth_motion(raw, fn, recheck=recheck, **kw)
+        np.testing.assert_allclose(got, expect[mode], atol=1e-9)
+    with pytest.raises(ConfigError, match="smooth"):
+        generate(model, speech, seed=0, smooth="yes")
+    # the CLI's --paper-smoothing is smooth="paper" (the BVH holds 6 decimals)
+    out = tmp_path / "paper.bvh"
+    assert main(["generate", str(speech), "-o", str(out), "--model", str(model_dir), "--seed", "0",
+                 "--paper-smoothing", "--quiet"]) == 0
+    cols = [read_bvh(out).skeleton.channel_names.index(c) for c in model.channel_names]
+    np.testing.assert_allclose(read_bvh(out).values[:, cols], expect["paper"], atol=1e-4)
+    with pytest.raises(SystemExit) as info:
+        main(["generate", str(speech), "-o", str(out), "--model", str(model_dir),
+              "--paper-smoothing", "--no-smooth"])
+    assert info.value.code == 2
+
+
 def test_batched_chains_match_one_by_one(model, speech, tmp_path):
     short = tmp_path / "short.wav"
     sf.write(short, _tone_bursts([(0.2, 1.5)], duration_s=2.0), SR)

@@ -60,7 +60,11 @@ def register(sub) -> None:
                         "row per frame (1 or 4 columns)")
     p.add_argument("--initial-pose", metavar="POSE.bvh", help="seed pose (first frames of a BVH of the training skeleton)")
     p.add_argument("--gibbs-steps", type=int, default=30, help="top-layer Gibbs steps per frame (default 30)")
-    p.add_argument("--no-smooth", action="store_true", help="skip the paper's wrist-acceleration smoothing")
+    smoothing = p.add_mutually_exclusive_group()
+    smoothing.add_argument("--no-smooth", action="store_true", help="skip the paper's wrist-acceleration smoothing")
+    smoothing.add_argument("--paper-smoothing", action="store_true",
+                           help="the paper's smoothing exactly as written, without our re-check of the "
+                                "frames its low-pass filter pushes above the threshold")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -107,7 +111,8 @@ def run(args: argparse.Namespace) -> int:
     correlation = _load_curve(args.correlation) if isinstance(args.correlation, Path) else args.correlation
     motions = generate_many(model, args.speech, seeds=[args.seed] * len(args.speech),
                             correlation=correlation, initial_pose=args.initial_pose,
-                            gibbs_steps=args.gibbs_steps, smooth=not args.no_smooth)
+                            gibbs_steps=args.gibbs_steps,
+                            smooth=False if args.no_smooth else "paper" if args.paper_smoothing else True)
     if out_dir is not None:
         out_dir.mkdir(exist_ok=True)      # checked above: its parent exists and is writable
     bar = tqdm(total=len(pairs), desc="writing", unit="file", disable=args.quiet or len(pairs) < 2,

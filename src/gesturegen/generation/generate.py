@@ -159,11 +159,18 @@ def _prepare(model, audio, *, sr, seed, correlation, seed_pose: np.ndarray) -> _
     return _Prepared(labels, seed_pose, chain_rng)
 
 
-def _finish(model, z: np.ndarray, *, smooth: bool) -> Motion:
+def _check_smooth(smooth) -> bool | str:
+    if smooth is True or smooth is False or smooth == "paper":
+        return smooth
+    raise ConfigError("smooth", f"expected True, False or 'paper', got {smooth!r}")
+
+
+def _finish(model, z: np.ndarray, *, smooth: bool | str) -> Motion:
     arms = model.codec.decode(model.denormalise(z), reference_deg=model.neutral_pose[model.channel_index])
     if smooth and arms.shape[0] >= 3:
         wrist_fn = wrist_position_fn(model.skeleton, model.channel_index, model.neutral_pose, model.wrist_joints)
-        arms = smooth_motion(arms, wrist_fn, fps=model.fps, threshold=model.max_wrist_accel)
+        arms = smooth_motion(arms, wrist_fn, fps=model.fps, threshold=model.max_wrist_accel,
+                             recheck=smooth != "paper")
     values = merge_arms(arms, channel_index=model.channel_index, neutral_pose=model.neutral_pose)
     return Motion(model.skeleton, values, 1.0 / model.fps)
 
@@ -176,7 +183,7 @@ def _check_steps(gibbs_steps) -> int:
 
 
 def generate(model, audio, *, sr: int | None = None, seed=None, correlation="sample",
-             initial_pose=None, gibbs_steps: int = 30, smooth: bool = True) -> Motion:
+             initial_pose=None, gibbs_steps: int = 30, smooth: bool | str = True) -> Motion:
     """Generate arm gestures for speech.
 
     Parameters
@@ -194,8 +201,11 @@ def generate(model, audio, *, sr: int | None = None, seed=None, correlation="sam
         Seed pose (first ``model.order`` frames); the neutral pose when None.
     gibbs_steps : int
         Top-layer Gibbs steps per frame (DESIGN.md default 30).
-    smooth : bool
-        Apply the paper's section 3.5 smoothing.
+    smooth : bool or "paper"
+        True: the paper's section 3.5 smoothing with our re-check of filtered frames, so that
+        no frame ends above the acceleration threshold except at the while-loop's limit;
+        "paper": the paper's algorithm exactly as written; False: none
+        (:func:`gesturegen.generation.smoothing.smooth_motion`).
 
     Returns
     -------
@@ -203,6 +213,7 @@ def generate(model, audio, *, sr: int | None = None, seed=None, correlation="sam
         The model's full skeleton at the model frame rate, ``round(duration * fps)`` frames.
     """
     k = _check_steps(gibbs_steps)
+    smooth = _check_smooth(smooth)
     p = _prepare(model, audio, sr=sr, seed=seed, correlation=correlation,
                  seed_pose=seed_frames(model, initial_pose))
     z = model.generate_normalised(p.seed, p.labels, gibbs_steps=k, rng=p.rng)
@@ -211,7 +222,7 @@ def generate(model, audio, *, sr: int | None = None, seed=None, correlation="sam
 
 def generate_many(model, audios: Sequence, *, sr: int | None = None, seeds: Sequence | None = None,
                   correlation="sample", initial_pose=None, gibbs_steps: int = 30,
-                  smooth: bool = True, batch: bool = True) -> list[Motion]:
+                  smooth: bool | str = True, batch: bool = True) -> list[Motion]:
     """Generate for several utterances, their Gibbs chains batched into matrix-matrix products.
 
     Each utterance ``i`` uses ``seeds[i]`` (default ``i``) exactly as :func:`generate` would:
@@ -221,6 +232,7 @@ def generate_many(model, audios: Sequence, *, sr: int | None = None, seeds: Sequ
     padding does not change the frames kept.
     """
     k = _check_steps(gibbs_steps)
+    smooth = _check_smooth(smooth)
     audios = list(audios)
     seeds = list(range(len(audios))) if seeds is None else list(seeds)
     if len(seeds) != len(audios):
