@@ -256,15 +256,17 @@ def test_default_model_end_to_end(tmp_path, zeggs_bvh):
     # that a retrained default cannot silently lose them: it follows the speech better than
     # real motion of another utterance, by every seed; its wrists are as lively as the
     # person's (summed wrist-speed std within 70-130 % of the original's); its speed
-    # distribution is as close to the original's as DESIGN.md's bar (Hellinger <= 0.20).
-    # Not met, and stated in docs/model-selection.md: mean r 0.308 (bar 0.31), one seed's
-    # range excess 11.9 % (bar 10 %), one smoothed frame at 1.16x the acceleration threshold.
+    # distribution is as close to the original's as DESIGN.md's bar (Hellinger <= 0.20); after
+    # smoothing (with its re-check) no frame's wrist acceleration is above the threshold.
+    # Not met, and stated in docs/model-selection.md: mean r 0.307 (bar 0.31), one seed's
+    # range excess 11.9 % (bar 10 %).
     q = res["model_checks"]["quality"]          # seeds 0, 1, 2
     mismatched_r = q["reference"]["mismatched"]["r"]
     original_std = q["reference"]["original"]["speed_std_cm_s"]
     assert all(row["r"] > mismatched_r for row in q["seeds"])
     assert all(0.70 <= row["speed_std_cm_s"] / original_std <= 1.30 for row in q["seeds"])
     assert all(row["hellinger_speed"] <= 0.20 for row in q["seeds"])
+    assert all(row["max_accel_ratio"] <= 1.0 for row in q["seeds"])
 
 
 def test_mismatched_falls_back_to_training_segments_without_bvh(synthetic, tmp_path):
