@@ -18,6 +18,7 @@ from gesturegen.data.prepare import prepare
 from gesturegen.errors import ConfigError, ModelError
 from gesturegen.generation import (correlation_track, generate, generate_many, seed_frames,
                                    speech_labels, wrist_acceleration, wrist_position_fn)
+from gesturegen.generation.generate import nearest_stretches
 from gesturegen.models import GestureModel, train
 from gesturegen.motion.bvh import read_bvh, write_bvh
 
@@ -94,13 +95,62 @@ def test_labels_follow_the_speech_and_the_correlation_knob(model, speech):
     assert intensity_now[loud].mean() > intensity_now[quiet].mean() + 0.1
 
 
-def test_sampled_correlations_are_stretches_of_training_values(model):
-    track = correlation_track(model, 200, "sample", np.random.default_rng(1))
+@pytest.mark.parametrize("mode", ["sample", "random"])
+def test_sampled_correlations_are_stretches_of_training_values(model, mode):
+    rng = np.random.default_rng(1)
+    prosody = rng.random((200, 2))
+    track = correlation_track(model, 200, mode, rng, prosody=prosody)
     pool = model.correlations.astype(np.float64)
     # every sampled row is a training row, and consecutive rows come from consecutive frames
     idx = [int(np.flatnonzero(np.all(pool == row, axis=1))[0]) for row in track[:20]]
     assert np.all(np.diff(idx) == 1)
     assert np.all(np.abs(track) <= 1)
+
+
+def test_nearest_stretches_match_brute_force():
+    rng = np.random.default_rng(0)
+    pool = rng.normal(size=(300, 2))
+    query = pool[137:197] + rng.normal(scale=0.01, size=(60, 2))      # a noisy copy of one stretch
+    near = nearest_stretches(pool, query, 7)
+    brute = np.array([((pool[j:j + 60] - query) ** 2).sum() for j in range(241)])
+    np.testing.assert_array_equal(near, np.argsort(brute, kind="stable")[:7])
+    assert near[0] == 137
+    assert nearest_stretches(pool[:65], query, 20).tolist() == np.argsort(brute[:6]).tolist()
+
+
+def test_sample_draws_from_the_stretches_whose_prosody_matches(model):
+    from dataclasses import dataclass
+
+    # a training pool where the correlations are a function of the prosody: loud frames had
+    # +0.9, quiet ones -0.9 (blocks of 60 frames, 2 s at 30 fps; 10 blocks of each)
+    n = 1200
+    loud = (np.arange(n) // 60) % 2 == 1
+    pros = np.stack([np.zeros(n), np.where(loud, 1.5, 0.2)], axis=1)
+    corr = np.repeat(np.where(loud, 0.9, -0.9)[:, None], 4, axis=1)
+
+    @dataclass
+    class Pool:
+        fps: float
+        correlations: np.ndarray
+        prosody: np.ndarray
+
+    fake = Pool(30.0, corr.astype(np.float32), pros.astype(np.float32))
+    speech_loud = np.repeat(np.array([0, 1, 1, 0, 1]), 60).astype(bool)
+    query = np.stack([np.zeros(300), np.where(speech_loud, 1.5, 0.2)], axis=1)
+    hits = {"sample": [], "random": []}
+    for seed in range(10):
+        for mode in hits:
+            track = correlation_track(fake, 300, mode, np.random.default_rng(seed), prosody=query)
+            hits[mode].append(np.mean(np.sign(track[:, 2]) == np.where(speech_loud, 1, -1)))
+    # matched: every stretch comes from training frames of the same loudness
+    assert min(hits["sample"]) == 1.0
+    # uniform draws: about half the frames disagree (a block straddles loud and quiet)
+    assert 0.3 < np.mean(hits["random"]) < 0.7
+
+
+def test_sample_with_the_wrong_prosody_shape_is_refused(model):
+    with pytest.raises(ConfigError, match="prosody"):
+        correlation_track(model, 50, "sample", np.random.default_rng(0), prosody=np.zeros((49, 2)))
 
 
 @pytest.mark.parametrize("bad", ["often", 1.5, np.zeros((3, 4)), np.full(4, np.nan)])

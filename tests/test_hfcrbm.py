@@ -143,6 +143,9 @@ def test_save_load_round_trip_is_bit_identical(model, corpus, tmp_path, rng):
     assert loaded.channel_names == corpus.channel_names
     assert loaded.skeleton.names == corpus.skeleton.names
     np.testing.assert_array_equal(loaded.correlations, np.concatenate([s.correlations for s in corpus.segments]))
+    w = corpus.label_window          # the training prosody, row for row with the correlations
+    np.testing.assert_array_equal(loaded.prosody, np.concatenate([s.labels[:, [w, 3 * w + 1]]
+                                                                  for s in corpus.segments]))
     assert loaded.max_wrist_accel == corpus.max_wrist_accel and loaded.label_window == corpus.label_window
     assert loaded.corpus_config == corpus.config and loaded.fps == corpus.fps
     assert loaded.train_config["crbm"]["n_hidden"] == 16
@@ -209,3 +212,19 @@ def test_failed_save_leaves_existing_model_untouched(model, tmp_path, monkeypatc
 def test_generation_rejects_bad_inputs(model, labels, seed, match):
     with pytest.raises(ModelError, match=match):
         model.generate_normalised(seed, labels)
+
+
+def test_model_without_stored_prosody_loads_and_draws_uniformly(model, tmp_path):
+    from gesturegen.generation import correlation_track
+
+    path = model.save(tmp_path / "model")
+    _rewrite_npz(path, prosody=None)
+    meta = json.loads((path / "model.json").read_text())
+    meta["shapes"].pop("prosody")
+    (path / "model.json").write_text(json.dumps(meta))
+    old = GestureModel.load(path)
+    assert old.prosody is None
+    query = np.zeros((90, 2))
+    np.testing.assert_array_equal(
+        correlation_track(old, 90, "sample", np.random.default_rng(3), prosody=query),
+        correlation_track(model, 90, "random", np.random.default_rng(3)))

@@ -11,8 +11,8 @@ from ..errors import ConfigError
 
 
 def _correlation(text: str):
-    if text == "sample":
-        return "sample"
+    if text in ("sample", "random"):
+        return text
     try:
         value = float(text)
     except ValueError:
@@ -20,7 +20,7 @@ def _correlation(text: str):
         if path.suffix.lower() in (".csv", ".txt", ".npy"):
             return path
         raise argparse.ArgumentTypeError(
-            f"{text!r} is not 'sample', a number in [-1, 1], or a .csv/.npy curve file") from None
+            f"{text!r} is not 'sample', 'random', a number in [-1, 1], or a .csv/.npy curve file") from None
     if not -1.0 <= value <= 1.0:
         raise argparse.ArgumentTypeError(f"correlation {value} is outside [-1, 1]")
     return value
@@ -55,9 +55,10 @@ def register(sub) -> None:
                         "several inputs) it goes beside the BVH as <stem>.mp4")
     p.add_argument("--seed", type=int, default=0, help="random seed; the same seed gives the same motion (default 0)")
     p.add_argument("--correlation", type=_correlation, default="sample", metavar="X",
-                   help="how closely motion follows prosody: 'sample' (from the training data, the "
-                        "paper's choice; default), a number in [-1, 1], or a CSV/NPY curve with one "
-                        "row per frame (1 or 4 columns)")
+                   help="how closely motion follows prosody: 'sample' (drawn from training stretches "
+                        "whose prosody matches the speech; default), 'random' (drawn uniformly from the "
+                        "training data, the paper's choice), a number in [-1, 1], or a CSV/NPY curve "
+                        "with one row per frame (1 or 4 columns)")
     p.add_argument("--initial-pose", metavar="POSE.bvh", help="seed pose (first frames of a BVH of the training skeleton)")
     p.add_argument("--gibbs-steps", type=int, default=30, help="top-layer Gibbs steps per frame (default 30)")
     smoothing = p.add_mutually_exclusive_group()

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
+from scipy import signal
 
 from ..audio.prosody import ProsodyConfig, extract_prosody
 from ..data.corpus import N_CORRELATIONS
@@ -35,6 +36,14 @@ from .smoothing import smooth_motion, wrist_position_fn
 # values, so they keep the smoothness real ones have (each is a ±1/6 s windowed Pearson r);
 # frames drawn one by one would turn the labels into noise.
 CORRELATION_BLOCK_S = 2.0
+# "sample" draws each stretch from the CORRELATION_MATCHES training stretches whose prosody
+# (pitch', intensity' frame by frame) is nearest the new speech's. On four validation blocks
+# of the ZEGGS training part (16 fold models, three generation seeds each) this raised the
+# mean synchrony r from 0.371 (stretches drawn uniformly, the paper's "pseudo-random" values)
+# to 0.444, with 13 of the 16 models improving; 1, 3, 10 and 20 matches gave 0.446, 0.453,
+# 0.446 and 0.444, stretches of 1 s and 4 s 0.443 and 0.432 (docs/model-selection.md).
+CORRELATION_MATCHES = 5
+CORRELATION_MODES = ("sample", "random")
 
 
 def merge_arms(arms: np.ndarray, *, channel_index: np.ndarray, neutral_pose: np.ndarray) -> np.ndarray:
@@ -57,29 +66,77 @@ def merge_arms(arms: np.ndarray, *, channel_index: np.ndarray, neutral_pose: np.
     return full
 
 
-def correlation_track(model, n_frames: int, correlation, rng: np.random.Generator) -> np.ndarray:
+def nearest_stretches(pool: np.ndarray, query: np.ndarray, k: int) -> np.ndarray:
+    """Starts of the ``k`` stretches of ``pool`` nearest to ``query`` (sum of squared differences).
+
+    Parameters
+    ----------
+    pool : np.ndarray [shape=(N, D)]
+    query : np.ndarray [shape=(L, D)], L <= N
+    k : int
+
+    Returns
+    -------
+    np.ndarray [shape=(min(k, N - L + 1),), int], nearest first
+        ``j`` such that ``pool[j:j + L]`` is among the nearest, by
+        ``sum((pool[j:j+L] - query)**2)``, computed as ||a||² + ||b||² − 2 a·b with running sums
+        and one FFT correlation per column (linear in N, whatever L).
+    """
+    pool = np.asarray(pool, dtype=np.float64)
+    query = np.asarray(query, dtype=np.float64)
+    L, n = query.shape[0], pool.shape[0] - query.shape[0] + 1
+    sq = np.concatenate([[0.0], np.cumsum((pool * pool).sum(axis=1))])
+    cross = sum(signal.correlate(pool[:, d], query[:, d], mode="valid", method="auto")
+                for d in range(pool.shape[1]))
+    dist = sq[L:L + n] - sq[:n] + float((query * query).sum()) - 2.0 * cross
+    k = min(int(k), n)
+    near = np.argpartition(dist, k - 1)[:k] if k < n else np.arange(n)
+    return near[np.argsort(dist[near], kind="stable")]
+
+
+def correlation_track(model, n_frames: int, correlation, rng: np.random.Generator,
+                      prosody: np.ndarray | None = None) -> np.ndarray:
     """The four correlation parameters for every frame [shape=(n_frames, 4), float64].
 
     Parameters
     ----------
-    correlation : "sample", float, or array-like
-        ``"sample"``: contiguous stretches (``CORRELATION_BLOCK_S`` long) of the training
-        frames' values, drawn with ``rng``; a number in [-1, 1]: that value for all four
-        parameters; shape (4,): one constant per parameter (pitch–speed, pitch–accel,
-        intensity–speed, intensity–accel); shape (n_frames, 4) or (n_frames,): a curve.
+    correlation : "sample", "random", float, or array-like
+        ``"sample"`` (default of generation): the new speech is cut into stretches of
+        ``CORRELATION_BLOCK_S``; each takes the correlation values of a training stretch of
+        the same length, drawn with ``rng`` from the ``CORRELATION_MATCHES`` whose prosody is
+        nearest ``prosody`` (:func:`nearest_stretches` on pitch' and intensity'), so the
+        labels pair prosody and correlations as the training frames did. ``"random"``: the
+        training stretch is drawn uniformly (the paper's pseudo-random values; also what
+        "sample" does when no ``prosody`` is given or the model holds no training prosody).
+        A number in [-1, 1]: that value for all four parameters; shape (4,): one constant per
+        parameter (pitch–speed, pitch–accel, intensity–speed, intensity–accel); shape
+        (n_frames, 4) or (n_frames,): a curve.
+    prosody : np.ndarray [shape=(n_frames, 2)], optional
+        The new speech's pitch' and intensity' per frame (for "sample").
     """
     if isinstance(correlation, str):
-        if correlation != "sample":
-            raise ConfigError("correlation", f"expected 'sample', a number in [-1, 1] or an array, got {correlation!r}")
+        if correlation not in CORRELATION_MODES:
+            raise ConfigError("correlation", f"expected 'sample', 'random', a number in [-1, 1] or an array, "
+                                             f"got {correlation!r}")
         pool = np.asarray(model.correlations, dtype=np.float64)
         if pool.shape[0] == 0:
             raise ModelError(None, "the model holds no training correlation values to sample; "
                                    "pass a correlation value instead")
+        matched = (correlation == "sample" and prosody is not None
+                   and getattr(model, "prosody", None) is not None)
+        if matched:
+            prosody = np.asarray(prosody, dtype=np.float64)
+            if prosody.shape != (n_frames, 2):
+                raise ConfigError("prosody", f"expected shape ({n_frames}, 2), got {prosody.shape}")
         block = max(1, min(pool.shape[0], int(round(CORRELATION_BLOCK_S * model.fps))))
         out = np.empty((n_frames, N_CORRELATIONS))
         for start in range(0, n_frames, block):
             k = min(block, n_frames - start)
-            src = int(rng.integers(0, pool.shape[0] - k + 1))
+            if matched:
+                near = nearest_stretches(model.prosody, prosody[start:start + k], CORRELATION_MATCHES)
+                src = int(near[rng.integers(0, near.size)])
+            else:
+                src = int(rng.integers(0, pool.shape[0] - k + 1))
             out[start:start + k] = pool[src:src + k]
         return out
     c = np.asarray(correlation, dtype=np.float64)
@@ -103,7 +160,8 @@ def speech_labels(model, audio, *, sr: int | None = None, correlation="sample",
     prosody_cfg = ProsodyConfig.from_dict(model.corpus_config.get("prosody", {}))
     pros = extract_prosody(audio, sr=sr, fps=model.fps, config=prosody_cfg, n_frames=n_frames)
     windows = prosody_windows(pros.pitch, pros.intensity, window=model.label_window)
-    corr = correlation_track(model, pros.n_frames, correlation, rng)
+    corr = correlation_track(model, pros.n_frames, correlation, rng,
+                             prosody=np.stack([pros.pitch, pros.intensity], axis=1))
     labels = np.concatenate([windows, corr], axis=1)
     if labels.shape[1] != model.n_labels:
         raise ModelError(None, f"speech gives {labels.shape[1]} label columns, the model expects {model.n_labels}")
@@ -195,7 +253,7 @@ def generate(model, audio, *, sr: int | None = None, seed=None, correlation="sam
         Sample rate (Hz) of an ``audio`` array.
     seed : int or numpy.random.Generator or None
         The same seed reproduces the motion exactly; None draws fresh entropy.
-    correlation : "sample" or float in [-1, 1] or array
+    correlation : "sample", "random", float in [-1, 1] or array
         See :func:`correlation_track`.
     initial_pose : str or os.PathLike or Motion, optional
         Seed pose (first ``model.order`` frames); the neutral pose when None.

@@ -52,6 +52,10 @@ class GestureModel:
         Label window half-width w in frames.
     correlations : np.ndarray [shape=(N, 4), float32]
         The training frames' correlation parameters, for sampling at generation.
+    prosody : np.ndarray [shape=(N, 2), float32] or None
+        The same frames' pitch' and intensity', row for row, so that generation can draw the
+        correlations of training stretches whose prosody matches the new speech's (None in
+        models saved before it was stored: they draw uniformly).
     corpus_config : dict
         The corpus preparation settings (includes the prosody config).
     corpus_summary : dict
@@ -65,7 +69,7 @@ class GestureModel:
 
     def __init__(self, stack: HFCRBM, *, fps: float, skeleton: Skeleton, channel_index, neutral_pose,
                  mean, std, max_wrist_accel: float, wrist_joints, label_window: int, correlations,
-                 corpus_config: dict | None = None, corpus_summary: dict | None = None,
+                 prosody=None, corpus_config: dict | None = None, corpus_summary: dict | None = None,
                  train_config: dict | None = None, training: dict | None = None,
                  version: str | None = None):
         from .. import __version__
@@ -81,6 +85,10 @@ class GestureModel:
         self.wrist_joints = tuple(wrist_joints)
         self.label_window = int(label_window)
         self.correlations = np.asarray(correlations, dtype=np.float32).reshape(-1, 4)
+        self.prosody = None if prosody is None else np.asarray(prosody, dtype=np.float32).reshape(-1, 2)
+        if self.prosody is not None and self.prosody.shape[0] != self.correlations.shape[0]:
+            raise ValueError(f"{self.prosody.shape[0]} prosody rows for {self.correlations.shape[0]} "
+                             "correlation rows")
         self.corpus_config = dict(corpus_config or {})
         self.corpus_summary = dict(corpus_summary or {})
         self.train_config = dict(train_config or {})
@@ -100,6 +108,9 @@ class GestureModel:
         train = corpus.train_segments()
         corr = (np.concatenate([s.correlations for s in train]) if train
                 else np.zeros((0, 4), np.float32))
+        w = int(corpus.label_window)      # pitch'[t] and intensity'[t]: the label windows' centres
+        pros = (np.concatenate([s.labels[:, [w, 3 * w + 1]] for s in train]) if train
+                else np.zeros((0, 2), np.float32))
         summary = {
             "n_train_segments": len(train),
             "n_train_frames": int(sum(s.n_frames for s in train)),
@@ -112,7 +123,7 @@ class GestureModel:
         return cls(stack, fps=corpus.fps, skeleton=corpus.skeleton, channel_index=corpus.channel_index,
                    neutral_pose=corpus.neutral_pose, mean=corpus.mean, std=corpus.std,
                    max_wrist_accel=corpus.max_wrist_accel, wrist_joints=corpus.wrist_joints,
-                   label_window=corpus.label_window, correlations=corr, corpus_config=corpus.config,
+                   label_window=corpus.label_window, correlations=corr, prosody=pros, corpus_config=corpus.config,
                    corpus_summary=summary, train_config=train_config, training=training)
 
     # ------------------------------------------------------------------ convenience
@@ -175,6 +186,8 @@ class GestureModel:
         arrays = {f"crbm_{k}": v for k, v in self.stack.crbm.params.items()}
         arrays.update({f"fcrbm_{k}": v for k, v in self.stack.fcrbm.params.items()})
         arrays.update({k: getattr(self, k) for k in _META_ARRAYS})
+        if self.prosody is not None:
+            arrays["prosody"] = self.prosody
         meta = {
             "format": FORMAT, "format_version": FORMAT_VERSION, "version": self.version,
             "fps": self.fps, "skeleton": self.skeleton.to_dict(), "channel_names": self.channel_names,
@@ -200,7 +213,7 @@ class GestureModel:
         for k, shape in (meta.get("shapes") or {}).items():
             if k in arrays and list(arrays[k].shape) != list(shape):
                 raise ModelError(npath, f"array {k} has shape {arrays[k].shape}, model.json says {tuple(shape)}")
-        for k in needed:
+        for k in needed + (["prosody"] if "prosody" in arrays else []):
             a = arrays[k]
             if k != "channel_index" and (a.dtype.kind != "f" or not np.all(np.isfinite(a))):
                 raise ModelError(npath, f"array {k} must hold finite floating-point values")
@@ -217,7 +230,8 @@ class GestureModel:
                        neutral_pose=arrays["neutral_pose"], mean=arrays["mean"], std=arrays["std"],
                        max_wrist_accel=meta["max_wrist_accel"], wrist_joints=meta["wrist_joints"],
                        label_window=meta["label_window"], correlations=arrays["correlations"],
-                       corpus_config=meta.get("corpus_config"), corpus_summary=meta.get("corpus_summary"),
+                       prosody=arrays.get("prosody"), corpus_config=meta.get("corpus_config"),
+                       corpus_summary=meta.get("corpus_summary"),
                        train_config=meta.get("train_config"), training=meta.get("training"),
                        version=meta.get("version"))
         except (KeyError, TypeError, ValueError) as exc:
