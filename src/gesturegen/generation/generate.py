@@ -6,7 +6,8 @@ The pipeline (DESIGN.md "Generation", Chiu & Marsella section 3.4):
    (``round(duration * fps)`` frames);
 2. the label vector per frame: pitch' and intensity' windows of ±w frames, then the four
    correlation parameters — sampled from the training corpus (the paper's "pseudo-random"
-   values) or set by the user, the knob for how closely motion follows prosody;
+   values; by default from the training stretches whose prosody matches the new speech's)
+   or set by the user, the knob for how closely motion follows prosody;
 3. the stack generates normalised arm features frame by frame from a seed pose
    (:meth:`HFCRBM.generate`), which are de-normalised and decoded to the arm joints' Euler
    channels in degrees (:mod:`gesturegen.data.representation`);

@@ -4,8 +4,9 @@ A model is a folder with ``model.npz`` (arrays; read with ``allow_pickle=False``
 ``model.json`` (config, versions, skeleton, corpus summary, training log). It carries the
 normalisation statistics, the arm channel map, the neutral pose, the smoothing threshold
 (largest wrist acceleration of the training motion), the label window, the preparation
-config (prosody settings) and the training corpus's per-frame correlation parameters, from
-which generation samples (the paper's "pseudo-random" correlations).
+config (prosody settings) and the training corpus's per-frame correlation parameters and
+prosody, from which generation samples (the paper's "pseudo-random" correlations, drawn where
+the training prosody matches the new speech's).
 """
 
 from __future__ import annotations
