@@ -104,7 +104,7 @@ class RecordedMotion:
         self.calls = []
 
     def generate(self, audio, *, sr=None, seed=None, gibbs_steps=30, **kw):
-        self.calls.append((len(audio), sr, seed, gibbs_steps))
+        self.calls.append((len(audio), sr, seed, gibbs_steps, kw.get("correlation")))
         n = int(round(len(audio) / sr * FPS))
         return Motion(_skeleton(), self.values[self.start_frame: self.start_frame + n], 1.0 / FPS)
 
@@ -153,7 +153,10 @@ def test_generated_condition_wiring_with_recorded_motion(synthetic):
     gen = RecordedMotion(synthetic["values"], N_TOTAL - HOLDOUT)
     res = evaluate(synthetic["corpus"], gen, n_clips=5, clip_s=(2, 4), seed=1, gibbs_steps=7, n_boot=100,
                    progress=False)
-    assert gen.calls and gen.calls[0][1] == SR and gen.calls[0][3] == 7
+    assert gen.calls and gen.calls[0][1] == SR and gen.calls[0][3] == 7 and gen.calls[0][4] == "sample"
+    evaluate(synthetic["corpus"], gen, n_clips=3, clip_s=(2, 3), seed=1, n_boot=20, progress=False,
+             correlation="random")
+    assert gen.calls[-1][4] == "random"
     assert "generated" in res["conditions"]
     for m in CLIP_METRICS:
         np.testing.assert_allclose(res["per_clip"]["generated"][m], res["per_clip"]["original"][m],
@@ -167,6 +170,8 @@ def test_generated_condition_wiring_with_recorded_motion(synthetic):
     (dict(clip_s=(3, 2)), ConfigError, "clip-s"),
     (dict(n_clips=1), ConfigError, "at least 2"),
     (dict(clip_s=(30, 40)), CorpusError, "shorter than the shortest clip"),
+    (dict(correlation="often"), ConfigError, "correlation"),
+    (dict(correlation=1.5), ConfigError, "correlation"),
 ])
 def test_bad_settings(synthetic, kw, err, match):
     with pytest.raises(err, match=match):
@@ -195,6 +200,22 @@ def test_cli_baselines_only(synthetic, tmp_path, capsys):
     rc = main(["evaluate", str(synthetic["path"]), "--baselines-only", "--clip-s", "7..2", "-o", str(out)])
     assert rc == 2
     assert "error: --clip-s" in capsys.readouterr().err
+
+
+def test_cli_correlation_argument(synthetic, tmp_path, capsys):
+    import argparse
+
+    from gesturegen.cli import main
+    from gesturegen.cli.evaluate import _correlation
+
+    assert _correlation("sample") == "sample" and _correlation("random") == "random"
+    assert _correlation("-0.5") == -0.5
+    for bad in ("often", "1.5"):
+        with pytest.raises(argparse.ArgumentTypeError):
+            _correlation(bad)
+    with pytest.raises(SystemExit) as info:
+        main(["evaluate", str(synthetic["path"]), "--correlation", "2", "-o", str(tmp_path / "r")])
+    assert info.value.code == 2
 
 
 def test_cli_parse_clip_s():
@@ -228,6 +249,12 @@ def test_tiny_trained_model_end_to_end(synthetic, tmp_path):
     from gesturegen.evaluation.quality import holdout_quality
 
     assert checks["quality"] == holdout_quality(synthetic["corpus"], model, seeds=(0, 1, 2), gibbs_steps=2)
+    # the paper's uniform draw, end to end: the checks use it too and report it
+    paper = evaluate(synthetic["corpus"], model, n_clips=4, clip_s=(2, 3), seed=0, gibbs_steps=2, n_boot=50,
+                     progress=False, correlation="random")
+    assert paper["config"]["correlation"] == "random" and paper["model_checks"]["quality"]["correlation"] == "random"
+    assert paper["model_checks"]["quality"] == holdout_quality(synthetic["corpus"], model, seeds=(0, 1, 2),
+                                                               gibbs_steps=2, correlation="random")
     assert checks["one_step"]["frames"] == HOLDOUT - model.stack.crbm.order
     report = (tmp_path / "report" / "report.md").read_text()
     assert "## Model checks" in report and f"{checks['one_step']['repeat_last_frame']:.4f}" in report

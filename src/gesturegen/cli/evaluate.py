@@ -1,4 +1,5 @@
-"""``gesturegen evaluate CORPUS [--model MODEL] [--clips N] [--clip-s 2..7] [--seed N] -o REPORT_DIR``."""
+"""``gesturegen evaluate CORPUS [--model MODEL] [--clips N] [--clip-s 2..7] [--seed N]
+[--correlation sample|random|X] -o REPORT_DIR``."""
 
 from __future__ import annotations
 
@@ -22,6 +23,19 @@ def parse_clip_s(text: str) -> tuple[float, float]:
     if len(vals) != 2 or not (0 < vals[0] <= vals[1]):
         raise ConfigError("--clip-s", f"expected SHORTEST..LONGEST seconds like 2..7 (or one length), got {text!r}")
     return vals[0], vals[1]
+
+
+def _correlation(text: str):
+    """'sample', 'random' or a number in [-1, 1] (argparse type)."""
+    if text in ("sample", "random"):
+        return text
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not 'sample', 'random' or a number in [-1, 1]") from None
+    if not -1.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"correlation {value} is outside [-1, 1]")
+    return value
 
 
 def default_model() -> Path:
@@ -52,6 +66,10 @@ def register(sub) -> None:
     p.add_argument("--clip-s", default="2..7", metavar="A..B", help="clip length range in seconds (default 2..7)")
     p.add_argument("--seed", type=int, default=0, help="seed of clips, generation and bootstrap (default 0)")
     p.add_argument("--gibbs-steps", type=int, default=30, metavar="K", help="Gibbs steps per frame (default 30)")
+    p.add_argument("--correlation", type=_correlation, default="sample", metavar="X",
+                   help="correlation labels of generation: 'sample' (drawn from training stretches whose "
+                        "prosody matches; default), 'random' (drawn uniformly, the paper's choice) or a "
+                        "number in [-1, 1]")
     p.add_argument("-o", "--output", metavar="REPORT_DIR", required=True, help="folder for the report")
     p.set_defaults(func=run)
 
@@ -70,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
         model_path = Path(args.model) if args.model is not None else default_model()
         model = GestureModel.load(model_path)
     result = evaluate(corpus, model, n_clips=args.clips, clip_s=clip_s, seed=args.seed,
-                      out_dir=args.output, gibbs_steps=args.gibbs_steps,
+                      out_dir=args.output, gibbs_steps=args.gibbs_steps, correlation=args.correlation,
                       model_label=None if model is None else str(model_path))
     sys.stdout.write(format_table(result))
     sys.stderr.write(f"wrote {args.output}/report.md, report.json and plots\n")

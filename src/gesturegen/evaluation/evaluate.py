@@ -161,7 +161,8 @@ def _clip_metrics(pos: np.ndarray, ref_hists: tuple[np.ndarray, np.ndarray], int
             "_r_per_lag": sync["r_per_lag"], "_lags_s": sync["lags_s"], "_speed_hist": hist}
 
 
-def _stretches(corpus, model, *, seed: int, gibbs_steps: int, progress: bool) -> tuple[list[dict], list[str]]:
+def _stretches(corpus, model, *, seed: int, gibbs_steps: int, progress: bool,
+               correlation="sample") -> tuple[list[dict], list[str]]:
     """Per held-out segment: intensity, prosody tracks, and wrist positions of every condition."""
     from ..audio.prosody import extract_prosody
 
@@ -203,13 +204,13 @@ def _stretches(corpus, model, *, seed: int, gibbs_steps: int, progress: bool) ->
             if progress:
                 print(f"generating {n / fps:.1f} s for {seg.recording} (held-out stretch {k})",
                       file=sys.stderr)
-            gen = model.generate(audio, sr=sr, seed=seed + k, gibbs_steps=gibbs_steps)
+            gen = model.generate(audio, sr=sr, seed=seed + k, gibbs_steps=gibbs_steps, correlation=correlation)
             if abs(gen.fps - fps) > 1e-6 * fps or gen.values.shape[1] != skel.n_channels:
                 raise ModelError("model", f"generates {gen.values.shape[1]} channels at {gen.fps:g} fps; "
                                           f"the corpus has {skel.n_channels} at {fps:g} fps — evaluate a "
                                           "model trained on this corpus")
             values["generated"] = _fit_length(np.asarray(gen.values, dtype=np.float64), n)
-            made = {"values": gen.values, "seed": seed + k, "gibbs_steps": gibbs_steps}
+            made = {"values": gen.values, "seed": seed + k, "gibbs_steps": gibbs_steps, "correlation": correlation}
         # the same recording outside its held-out part, else (a wholly held-out file, as
         # `prepare --holdout-files` makes) the other recordings in name order
         for source in [rec] + sorted((r for r in corpus.recordings if r.stem != rec.stem), key=lambda r: r.stem):
@@ -259,9 +260,20 @@ def _is_gesture_model(model) -> bool:
     return isinstance(model, GestureModel)
 
 
+def _check_correlation(correlation):
+    """"sample", "random" or a number in [-1, 1] (one value for every held-out stretch)."""
+    if isinstance(correlation, str):
+        if correlation in ("sample", "random"):
+            return correlation
+    elif isinstance(correlation, (int, float)) and not isinstance(correlation, bool) \
+            and np.isfinite(correlation) and -1.0 <= correlation <= 1.0:
+        return float(correlation)
+    raise ConfigError("--correlation", f"expected 'sample', 'random' or a number in [-1, 1], got {correlation!r}")
+
+
 def evaluate(corpus, model=None, *, n_clips: int = N_CLIPS, clip_s: tuple[float, float] = CLIP_S,
              seed: int = 0, out_dir=None, gibbs_steps: int = 30, n_boot: int = S.N_BOOT,
-             progress: bool = True, model_label: str | None = None) -> dict:
+             progress: bool = True, model_label: str | None = None, correlation="sample") -> dict:
     """Evaluate a model (or only the baselines, with ``model=None``) on the held-out speech.
 
     Parameters
@@ -269,8 +281,8 @@ def evaluate(corpus, model=None, *, n_clips: int = N_CLIPS, clip_s: tuple[float,
     corpus : gesturegen.data.corpus.Corpus
         A prepared corpus with held-out segments.
     model : gesturegen.models.GestureModel or None
-        Anything with ``generate(audio, *, sr, seed, gibbs_steps) -> Motion`` (full skeleton at
-        the corpus fps). None evaluates the other conditions only.
+        Anything with ``generate(audio, *, sr, seed, gibbs_steps, correlation) -> Motion`` (full
+        skeleton at the corpus fps). None evaluates the other conditions only.
     n_clips : int
         Random clips cut from the held-out stretches.
     clip_s : (float, float), s
@@ -288,6 +300,9 @@ def evaluate(corpus, model=None, *, n_clips: int = N_CLIPS, clip_s: tuple[float,
         A tqdm bar over clips (stderr) and a line before generating.
     model_label : str, optional
         How the report names the model (e.g. its folder); default the model's class name.
+    correlation : "sample", "random" or float
+        The correlation labels of generation (:func:`gesturegen.generation.correlation_track`):
+        the default draw by prosody, the paper's uniform draw, or a constant.
 
     Returns
     -------
@@ -307,7 +322,9 @@ def evaluate(corpus, model=None, *, n_clips: int = N_CLIPS, clip_s: tuple[float,
         check_output_dir(out_dir)       # fail now, not after generating every clip
     fps = float(corpus.fps)
     rng = np.random.default_rng(seed)
-    stretches, notes = _stretches(corpus, model, seed=seed, gibbs_steps=gibbs_steps, progress=progress)
+    correlation = _check_correlation(correlation)
+    stretches, notes = _stretches(corpus, model, seed=seed, gibbs_steps=gibbs_steps, progress=progress,
+                                  correlation=correlation)
     conds = [c for c in CONDITIONS if all(c in s["positions"] for s in stretches)]
 
     kw = _metric_bins(stretches, fps)
@@ -361,7 +378,7 @@ def evaluate(corpus, model=None, *, n_clips: int = N_CLIPS, clip_s: tuple[float,
 
     result = {
         "config": {"n_clips": int(n_clips), "clip_s": [lo_s, hi_s], "seed": int(seed), "fps": fps,
-                   "gibbs_steps": int(gibbs_steps), "n_boot": int(n_boot), "wrist_joints": list(corpus.wrist_joints),
+                   "gibbs_steps": int(gibbs_steps), "correlation": correlation, "n_boot": int(n_boot), "wrist_joints": list(corpus.wrist_joints),
                    "sync_max_lag_s": M.SYNC_MAX_LAG_S, "beat_sigma_s": M.BEAT_SIGMA_S,
                    "motion_beat_prominence_cm_s": M.MOTION_BEAT_PROMINENCE_CM_S,
                    "prosody_peak_prominence_db": M.PROSODY_PEAK_PROMINENCE_DB,
@@ -385,7 +402,7 @@ def evaluate(corpus, model=None, *, n_clips: int = N_CLIPS, clip_s: tuple[float,
 
         result["model_checks"] = {
             "quality": holdout_quality(corpus, model, seeds=(seed, seed + 1, seed + 2), gibbs_steps=gibbs_steps,
-                                       stretches=stretches),
+                                       correlation=correlation, stretches=stretches),
             "one_step": one_step_prediction(corpus, model)}
     if out_dir is not None:
         from .report import write_report

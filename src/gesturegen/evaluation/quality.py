@@ -80,7 +80,7 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = 30, sm
             audio, sr = st["audio"]
             made = st.get("made")
             if (made is not None and made["seed"] == int(seed) + k and made["gibbs_steps"] == gibbs_steps
-                    and smooth and isinstance(correlation, str) and correlation == "sample"):
+                    and smooth and isinstance(correlation, (str, float)) and made.get("correlation") == correlation):
                 gen = Motion(corpus.skeleton, made["values"], 1.0 / fps)      # evaluate's own call, same settings
             else:
                 gen = model.generate(audio, sr=sr, seed=int(seed) + k, gibbs_steps=gibbs_steps,

@@ -138,7 +138,8 @@ def markdown(result: dict) -> str:
         "# gesturegen evaluation\n",
         f"Model: {cfg['model'] or 'none (baselines only)'}; {len(result['clips'])} clips of "
         f"{cfg['clip_s'][0]:g}–{cfg['clip_s'][1]:g} s, seed {cfg['seed']}, {cfg['fps']:g} fps, "
-        f"wrists {', '.join(cfg['wrist_joints'])}, Gibbs steps {cfg['gibbs_steps']}.\n",
+        f"wrists {', '.join(cfg['wrist_joints'])}, Gibbs steps {cfg['gibbs_steps']}, "
+        f"correlation labels {cfg.get('correlation', 'sample')}.\n",
         "## Whole held-out speech\n", whole_table(result),
         "## Clips\n", clip_table(result),
         "## Paired tests\n", tests_table(result),
