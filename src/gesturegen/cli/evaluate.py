@@ -26,16 +26,10 @@ def parse_clip_s(text: str) -> tuple[float, float]:
 
 
 def _correlation(text: str):
-    """'sample', 'random' or a number in [-1, 1] (argparse type)."""
-    if text in ("sample", "random"):
-        return text
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not 'sample', 'random' or a number in [-1, 1]") from None
-    if not -1.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"correlation {value} is outside [-1, 1]")
-    return value
+    """'sample', 'random' or a number in [-1, 1] (no curves: held-out stretches differ in length)."""
+    from .generate import correlation_arg
+
+    return correlation_arg(text, curves=False)
 
 
 def default_model() -> Path:

@@ -10,17 +10,20 @@ from pathlib import Path
 from ..errors import ConfigError
 
 
-def _correlation(text: str):
+def correlation_arg(text: str, *, curves: bool = True):
+    """argparse type of ``--correlation``: 'sample', 'random', a number in [-1, 1], or (with
+    ``curves``) the path of a .csv/.txt/.npy curve file."""
     if text in ("sample", "random"):
         return text
     try:
         value = float(text)
     except ValueError:
         path = Path(text)
-        if path.suffix.lower() in (".csv", ".txt", ".npy"):
+        if curves and path.suffix.lower() in (".csv", ".txt", ".npy"):
             return path
         raise argparse.ArgumentTypeError(
-            f"{text!r} is not 'sample', 'random', a number in [-1, 1], or a .csv/.npy curve file") from None
+            f"{text!r} is not 'sample', 'random', a number in [-1, 1]"
+            + (", or a .csv/.npy curve file" if curves else "")) from None
     if not -1.0 <= value <= 1.0:
         raise argparse.ArgumentTypeError(f"correlation {value} is outside [-1, 1]")
     return value
@@ -54,7 +57,7 @@ def register(sub) -> None:
                    help="also write a stick-figure preview with the speech; without a path (or with "
                         "several inputs) it goes beside the BVH as <stem>.mp4")
     p.add_argument("--seed", type=int, default=0, help="random seed; the same seed gives the same motion (default 0)")
-    p.add_argument("--correlation", type=_correlation, default="sample", metavar="X",
+    p.add_argument("--correlation", type=correlation_arg, default="sample", metavar="X",
                    help="how closely motion follows prosody: 'sample' (drawn from training stretches "
                         "whose prosody matches the speech; default), 'random' (drawn uniformly from the "
                         "training data, the paper's choice), a number in [-1, 1], or a CSV/NPY curve "
