@@ -355,11 +355,12 @@ class _Replay:
 
         self.frames = [merge_arms(corpus.arm_degrees(s.motion), channel_index=corpus.channel_index,
                                   neutral_pose=corpus.neutral_pose) for s in corpus.train_segments()]
-        self.frozen, self.calls = frozen, []
+        self.frozen, self.calls, self.correlations = frozen, [], []
 
     def generate(self, audio, *, sr=None, seed=None, gibbs_steps=30, **kw):
         values = self.frames[len(self.calls)].copy()
         self.calls.append((len(audio) / sr, seed))
+        self.correlations.append(kw.get("correlation"))
         if self.frozen:
             values[:] = values[0]
         return Motion(_skeleton(), values, 1.0 / FPS)
@@ -386,6 +387,8 @@ def test_training_check_known_answers(synthetic):
     same = training_check(c, replay, seed=5)
     # every segment's own speech, with seeds seed + k
     assert [(pytest.approx(t, abs=1.0 / SR), k) for t, k in replay.calls] == [(lengths[0], 5), (lengths[1], 6)]
+    # uniform correlation draws: matched ones would find the segment's own values in the pool
+    assert replay.correlations == ["random", "random"]
     assert same["speed_std_ratio"] == pytest.approx(1.0, abs=1e-12)
     assert same["hellinger_speed"] == pytest.approx(0.0, abs=1e-7)
     assert same["frames"] == sum(s.n_frames for s in c.train_segments())

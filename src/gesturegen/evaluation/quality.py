@@ -136,7 +136,9 @@ def training_check(corpus, model, *, seed: int = 0, gibbs_steps: int = 30, refer
     """How human the model's motion is on its own training speech (no held-out data needed).
 
     For every training segment: generate for that segment's speech (seed ``seed + k``,
-    smoothing on) and compare with the segment's real arm motion on the neutral body (as
+    smoothing on, correlation labels drawn uniformly from the training values — the default
+    draw by prosody would find each segment's own correlations in the pool, which new
+    speech never has) and compare with the segment's real arm motion on the neutral body (as
     generation places the arms): the ratio of summed-wrist-speed stds and the Hellinger
     distance of the wrist-speed histograms (30 bins to the real motion's 99.5th percentile),
     over all segments together. :func:`gesturegen.models.restarts.train_restarts` keeps the
@@ -151,7 +153,7 @@ def training_check(corpus, model, *, seed: int = 0, gibbs_steps: int = 30, refer
     fps = float(corpus.fps)
     real, made = [], []
     for k, ((clip, sr), pos) in enumerate(zip(ref["speech"], ref["real_positions"])):
-        gen = model.generate(clip, sr=sr, seed=int(seed) + k, gibbs_steps=gibbs_steps)
+        gen = model.generate(clip, sr=sr, seed=int(seed) + k, gibbs_steps=gibbs_steps, correlation="random")
         n = min(gen.n_frames, pos.shape[0])
         real.append(M.wrist_speed(pos[:n], fps=fps))
         made.append(M.wrist_speed(M.wrist_positions(gen, corpus.wrist_joints)[:n], fps=fps))
