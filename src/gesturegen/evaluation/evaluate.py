@@ -378,7 +378,8 @@ def evaluate(corpus, model=None, *, n_clips: int = N_CLIPS, clip_s: tuple[float,
 
     result = {
         "config": {"n_clips": int(n_clips), "clip_s": [lo_s, hi_s], "seed": int(seed), "fps": fps,
-                   "gibbs_steps": int(gibbs_steps), "correlation": correlation, "n_boot": int(n_boot), "wrist_joints": list(corpus.wrist_joints),
+                   "gibbs_steps": int(gibbs_steps), "correlation": correlation, "n_boot": int(n_boot),
+                   "wrist_joints": list(corpus.wrist_joints),
                    "sync_max_lag_s": M.SYNC_MAX_LAG_S, "beat_sigma_s": M.BEAT_SIGMA_S,
                    "motion_beat_prominence_cm_s": M.MOTION_BEAT_PROMINENCE_CM_S,
                    "prosody_peak_prominence_db": M.PROSODY_PEAK_PROMINENCE_DB,

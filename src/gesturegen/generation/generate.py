@@ -219,7 +219,9 @@ def _prepare(model, audio, *, sr, seed, correlation, seed_pose: np.ndarray) -> _
 
 
 def _check_smooth(smooth) -> bool | str:
-    if smooth is True or smooth is False or smooth == "paper":
+    if isinstance(smooth, (bool, np.bool_)):
+        return bool(smooth)
+    if isinstance(smooth, str) and smooth == "paper":
         return smooth
     raise ConfigError("smooth", f"expected True, False or 'paper', got {smooth!r}")
 

@@ -124,7 +124,8 @@ class GestureModel:
         return cls(stack, fps=corpus.fps, skeleton=corpus.skeleton, channel_index=corpus.channel_index,
                    neutral_pose=corpus.neutral_pose, mean=corpus.mean, std=corpus.std,
                    max_wrist_accel=corpus.max_wrist_accel, wrist_joints=corpus.wrist_joints,
-                   label_window=corpus.label_window, correlations=corr, prosody=pros, corpus_config=corpus.config,
+                   label_window=corpus.label_window, correlations=corr, prosody=pros,
+                   corpus_config=corpus.config,
                    corpus_summary=summary, train_config=train_config, training=training)
 
     # ------------------------------------------------------------------ convenience
