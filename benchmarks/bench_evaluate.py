@@ -50,11 +50,13 @@ def _best(fn, repeats: int) -> float:
 
 
 def _clip_metrics(pos, ref, intensity):
-    from gesturegen.evaluation.evaluate import _clip_metrics
+    """One clip's metrics as evaluate computes them: the bins and the original's histograms
+    (which evaluate computes once per clip for all conditions), then the clip's metrics."""
+    from gesturegen.evaluation.evaluate import _clip_metrics, _reference_histograms
 
-    edges_s = M.histogram_edges(M.wrist_speed(ref, fps=FPS))
-    edges_a = M.histogram_edges(M.wrist_acceleration(ref, fps=FPS))
-    return _clip_metrics(pos, ref, intensity, fps=FPS, speed_edges=edges_s, accel_edges=edges_a)
+    kw = {"fps": FPS, "speed_edges": M.histogram_edges(M.wrist_speed(ref, fps=FPS)),
+          "accel_edges": M.histogram_edges(M.wrist_acceleration(ref, fps=FPS))}
+    return _clip_metrics(pos, _reference_histograms(ref, **kw), intensity, **kw)
 
 
 def run(*, data_dir: str | Path | None = None, repeats: int = 3, n_clips: int = 40) -> dict:
@@ -104,11 +106,13 @@ def run(*, data_dir: str | Path | None = None, repeats: int = 3, n_clips: int = 
             corpus = prepare(data_dir, Path(tmp) / "corpus", fps=FPS, holdout_s=HOLDOUT_S, progress=False)
             out["evaluate_baselines_s"] = _best(
                 lambda: evaluate(corpus, None, n_clips=n_clips, seed=0, progress=False), repeats)
+            from gesturegen.errors import ModelError
+            from gesturegen.models import GestureModel
+
             try:
-                from gesturegen.models import GestureModel, default_model_path
-                path = Path(default_model_path())
-                model = GestureModel.load(path) if path.exists() else None
-            except ImportError:
+                from gesturegen.defaults import default_model_path
+                model = GestureModel.load(default_model_path())
+            except (ImportError, ModelError):
                 model = None
             if model is not None:
                 t0 = time.perf_counter()
