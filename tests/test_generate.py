@@ -118,7 +118,7 @@ def test_nearest_stretches_match_brute_force():
     assert nearest_stretches(pool[:65], query, 20).tolist() == np.argsort(brute[:6]).tolist()
 
 
-def test_sample_draws_from_the_stretches_whose_prosody_matches(model):
+def test_sample_draws_from_the_stretches_whose_prosody_matches():
     from dataclasses import dataclass
 
     # a training pool where the correlations are a function of the prosody: loud frames had
@@ -183,27 +183,34 @@ def test_smoothing_lowers_wrist_acceleration(model, speech):
     assert np.mean(acc_smooth) < np.mean(acc_raw)
 
 
-def test_smoothing_modes_match_the_smoothing_function(model, model_dir, speech, tmp_path):
+def test_smoothing_modes_match_the_smoothing_function(model, speech, tmp_path):
+    import copy
+
     from gesturegen.generation import smooth_motion
 
-    raw = generate(model, speech, seed=0, smooth=False).values[:, model.channel_index]
-    fn = wrist_position_fn(model.skeleton, model.channel_index, model.neutral_pose, model.wrist_joints)
-    kw = dict(fps=model.fps, threshold=model.max_wrist_accel)
+    # a tenth of the model's threshold, so that the re-check has frames to act on
+    low = copy.copy(model)
+    low.max_wrist_accel = 0.1 * model.max_wrist_accel
+    raw = generate(low, speech, seed=0, smooth=False).values[:, low.channel_index]
+    fn = wrist_position_fn(low.skeleton, low.channel_index, low.neutral_pose, low.wrist_joints)
+    kw = dict(fps=low.fps, threshold=low.max_wrist_accel)
     expect = {}
     for mode, recheck in ((True, True), ("paper", False)):
-        got = generate(model, speech, seed=0, smooth=mode).values[:, model.channel_index]
+        got = generate(low, speech, seed=0, smooth=mode).values[:, low.channel_index]
         expect[mode] = smooth_motion(raw, fn, recheck=recheck, **kw)
         np.testing.assert_allclose(got, expect[mode], atol=1e-9)
+    assert np.abs(expect[True] - expect["paper"]).max() > 1.0      # degrees: the modes differ here
     with pytest.raises(ConfigError, match="smooth"):
-        generate(model, speech, seed=0, smooth="yes")
+        generate(low, speech, seed=0, smooth="yes")
     # the CLI's --paper-smoothing is smooth="paper" (the BVH holds 6 decimals)
+    low_dir = low.save(tmp_path / "low_threshold_model")
     out = tmp_path / "paper.bvh"
-    assert main(["generate", str(speech), "-o", str(out), "--model", str(model_dir), "--seed", "0",
+    assert main(["generate", str(speech), "-o", str(out), "--model", str(low_dir), "--seed", "0",
                  "--paper-smoothing", "--quiet"]) == 0
-    cols = [read_bvh(out).skeleton.channel_names.index(c) for c in model.channel_names]
+    cols = [read_bvh(out).skeleton.channel_names.index(c) for c in low.channel_names]
     np.testing.assert_allclose(read_bvh(out).values[:, cols], expect["paper"], atol=1e-4)
     with pytest.raises(SystemExit) as info:
-        main(["generate", str(speech), "-o", str(out), "--model", str(model_dir),
+        main(["generate", str(speech), "-o", str(out), "--model", str(low_dir),
               "--paper-smoothing", "--no-smooth"])
     assert info.value.code == 2
 
