@@ -255,6 +255,25 @@ def test_tiny_trained_model_end_to_end(synthetic, tmp_path):
     assert paper["config"]["correlation"] == "random" and paper["model_checks"]["quality"]["correlation"] == "random"
     assert paper["model_checks"]["quality"] == holdout_quality(synthetic["corpus"], model, seeds=(0, 1, 2),
                                                                gibbs_steps=2, correlation="random")
+    # evaluate's own generation (default smoothing) stands in for seed 0 only when the settings
+    # match: asked for the paper's smoothing, the check generates anew with it
+    import copy
+
+    from gesturegen.evaluation.evaluate import _stretches
+
+    spy, calls = copy.copy(model), []
+
+    def recorded(audio, **kw):
+        calls.append(kw.get("smooth", True))
+        return model.generate(audio, **kw)
+
+    spy.generate = recorded
+    built, _ = _stretches(synthetic["corpus"], spy, seed=0, gibbs_steps=2, progress=False)
+    calls.clear()
+    holdout_quality(synthetic["corpus"], spy, seeds=(0,), gibbs_steps=2, stretches=built)
+    assert calls == []                                   # reused
+    holdout_quality(synthetic["corpus"], spy, seeds=(0,), gibbs_steps=2, smooth="paper", stretches=built)
+    assert calls == ["paper"] * len(built)
     assert checks["one_step"]["frames"] == HOLDOUT - model.stack.crbm.order
     report = (tmp_path / "report" / "report.md").read_text()
     assert "## Model checks" in report and f"{checks['one_step']['repeat_last_frame']:.4f}" in report

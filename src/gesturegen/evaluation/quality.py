@@ -80,7 +80,8 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = 30, sm
             audio, sr = st["audio"]
             made = st.get("made")
             if (made is not None and made["seed"] == int(seed) + k and made["gibbs_steps"] == gibbs_steps
-                    and smooth and isinstance(correlation, (str, float)) and made.get("correlation") == correlation):
+                    and smooth is True and isinstance(correlation, (str, float))
+                    and made.get("correlation") == correlation):
                 gen = Motion(corpus.skeleton, made["values"], 1.0 / fps)      # evaluate's own call, same settings
             else:
                 gen = model.generate(audio, sr=sr, seed=int(seed) + k, gibbs_steps=gibbs_steps,
@@ -96,7 +97,7 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = 30, sm
                    max_accel_ratio=acc_max / float(model.max_wrist_accel))
         per_seed.append(row)
     return {"reference": reference, "seeds": per_seed, "gibbs_steps": int(gibbs_steps),
-            "smooth": bool(smooth), "correlation": correlation if isinstance(correlation, str) else float(correlation)}
+            "smooth": smooth if smooth == "paper" else bool(smooth), "correlation": correlation if isinstance(correlation, str) else float(correlation)}
 
 
 def format_quality(q: dict) -> str:

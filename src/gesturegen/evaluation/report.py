@@ -40,6 +40,9 @@ METRIC_LABELS = {
 PLOTS = ("distributions.png", "speed_histograms.png", "synchrony_lags.png")
 
 
+# how the report names the smoothing of the model checks (quality dict "smooth")
+SMOOTHING_NAMES = {True: "on", False: "off", "paper": "as the paper wrote it"}
+
 def to_jsonable(x):
     """Arrays -> lists, numpy scalars -> Python, NaN/inf -> None (strict JSON)."""
     if isinstance(x, dict):
@@ -169,7 +172,7 @@ def markdown(result: dict) -> str:
         q = checks["quality"]
         parts += ["## Model checks\n",
                   f"Whole held-out speech, generated with seeds {', '.join(str(r['seed']) for r in q['seeds'])} "
-                  f"(smoothing {'on' if q['smooth'] else 'off'}, {q['gibbs_steps']} Gibbs steps). "
+                  f"(smoothing {SMOOTHING_NAMES.get(q['smooth'], 'on')}, {q['gibbs_steps']} Gibbs steps). "
                   "Outside range: share of arm feature values outside the training range of their channel; "
                   "max excess: the largest excursion beyond it, in % of that range; max accel: the largest "
                   "wrist acceleration over the smoothing threshold.\n",

@@ -126,6 +126,7 @@ def correlation_track(model, n_frames: int, correlation, rng: np.random.Generato
         matched = (correlation == "sample" and prosody is not None
                    and getattr(model, "prosody", None) is not None)
         if matched:
+            pool_prosody = np.asarray(model.prosody, dtype=np.float64)     # once, not per stretch
             prosody = np.asarray(prosody, dtype=np.float64)
             if prosody.shape != (n_frames, 2):
                 raise ConfigError("prosody", f"expected shape ({n_frames}, 2), got {prosody.shape}")
@@ -134,7 +135,7 @@ def correlation_track(model, n_frames: int, correlation, rng: np.random.Generato
         for start in range(0, n_frames, block):
             k = min(block, n_frames - start)
             if matched:
-                near = nearest_stretches(model.prosody, prosody[start:start + k], CORRELATION_MATCHES)
+                near = nearest_stretches(pool_prosody, prosody[start:start + k], CORRELATION_MATCHES)
                 src = int(near[rng.integers(0, near.size)])
             else:
                 src = int(rng.integers(0, pool.shape[0] - k + 1))
