@@ -12,6 +12,10 @@ and batched generation of several utterances (issue 8 "Speed", issue 7 item 2).
    ``out=`` buffers), both measured in this run (helpers of ``bench_model.py``).
 3. Batching: 8 utterances (15 s slices of the speech) through
    :func:`gesturegen.generation.generate_many` with ``batch=True`` vs ``batch=False``.
+4. Fewer Gibbs steps: the loop's time per frame at ``gibbs_steps`` 1, 5 and 10 beside 30
+   (one chain, the same labels), what they save for live use. They are not free: the
+   shipped model's motion is calmer with fewer steps (docs/model-selection.md, "Gibbs
+   steps").
 
 Model: ``--model DIR``, else the shipped default model, else the result says ``skipped``.
 Speech: ``--wav``, else the first 60 s of ../shared/data/zeggs/067_Speech_2_x_1_0.wav, else
@@ -54,6 +58,7 @@ SECONDS = 60.0
 GIBBS_STEPS = 30
 BATCH = 8
 BATCH_SECONDS = 15.0
+FEWER_STEPS = (1, 5, 10)
 REALTIME_GOAL = 30.0
 
 
@@ -177,6 +182,23 @@ def run(*, model: str | Path | None = None, wav: str | Path | None = None, secon
                          "sequential": _spread(seq), "batched": _spread(bat),
                          "speedup": statistics.median(seq) / statistics.median(bat),
                          "realtime_factor_batched": batch * BATCH_SECONDS / statistics.median(bat)}
+
+    # 4. the loop at fewer Gibbs steps (same labels, one chain)
+    labels = speech_labels(gm, samples, sr=sr, rng=np.random.default_rng(0))
+    seed_z = seed_frames(gm)
+    steps = {}
+    for k in FEWER_STEPS:
+        times = []
+        for r in range(reps):
+            t0 = time.perf_counter()
+            gm.generate_normalised(seed_z, labels, gibbs_steps=k, rng=r)
+            times.append(time.perf_counter() - t0)
+        ms = statistics.median(times) / labels.shape[0] * 1e3
+        steps[str(k)] = {"ms_per_frame": ms, "loop_realtime_factor": 1e3 / (ms * gm.fps),
+                         "mflop_per_frame": flops_per_frame(st, gibbs_steps=k)["total"] / 1e6}
+    steps[str(GIBBS_STEPS)] = {"ms_per_frame": per_frame * 1e3, "loop_realtime_factor": 1.0 / (per_frame * gm.fps),
+                               "mflop_per_frame": flops["total"] / 1e6}
+    result["gibbs_steps_sweep"] = steps
     return result
 
 
@@ -203,6 +225,9 @@ def format_result(r: dict) -> str:
         f"  {b['utterances']} x {b['seconds_each']:g} s: one after the other {b['sequential']['median_s']:.2f} s, "
         f"batched {b['batched']['median_s']:.2f} s -> {b['speedup']:.2f}x faster "
         f"({b['realtime_factor_batched']:.0f}x real time)",
+        "  the loop at fewer Gibbs steps: " + ", ".join(
+            f"{k} steps {v['ms_per_frame']:.3f} ms/frame ({v['loop_realtime_factor']:.0f}x real time)"
+            for k, v in sorted(r["gibbs_steps_sweep"].items(), key=lambda kv: int(kv[0]))),
     ]
     return "\n".join(lines)
 
