@@ -434,17 +434,23 @@ def test_restarts_keep_the_run_most_human_on_the_training_speech(synthetic, monk
     assert [r["seed"] for r in runs] == [4, 5, 6]
     alone = train(c, cfg, seed=best.training["seed"], progress=False)
     np.testing.assert_array_equal(alone.stack.fcrbm.params["Wv"], best.stack.fcrbm.params["Wv"])
-    assert quality.training_check(c, alone)["hellinger_speed"] == pytest.approx(
-        next(r for r in runs if r["seed"] == best.training["seed"])["hellinger_speed"], abs=1e-12)
-    # the choice: with known distances per seed, the middle seed (smallest) is kept
-    distance = {4: 0.30, 5: 0.10, 6: 0.20}
-    monkeypatch.setattr(quality, "training_check", lambda corpus, model, **kw: {
-        "speed_std_ratio": 1.0, "hellinger_speed": distance[model.training["seed"]], "frames": 1})
+    kept = next(r for r in runs if r["seed"] == best.training["seed"])
+    own = [quality.training_check(c, alone, seed=1000 * j)["hellinger_speed"] for j in range(3)]
+    assert kept["hellinger_speed_per_check_seed"] == pytest.approx(own, abs=1e-12)
+    assert kept["hellinger_speed"] == pytest.approx(np.mean(own), abs=1e-12)
+    # the choice: with known distances per run and generation seed, the smallest mean is kept,
+    # not the smallest first reading (seed 4 reads best at generation seed 0 only)
+    distance = {4: (0.05, 0.40, 0.40), 5: (0.20, 0.20, 0.20), 6: (0.30, 0.25, 0.30)}
+    monkeypatch.setattr(quality, "training_check", lambda corpus, model, seed=0, **kw: {
+        "speed_std_ratio": 1.0, "hellinger_speed": distance[model.training["seed"]][seed // 1000], "frames": 1})
     picked = train_restarts(c, cfg, seeds=(4, 5, 6), progress=False)
     assert picked.training["selected_seed"] == picked.training["seed"] == 5
-    assert [r["hellinger_speed"] for r in picked.training["restarts"]] == [0.30, 0.10, 0.20]
+    assert [r["hellinger_speed"] for r in picked.training["restarts"]] == pytest.approx([0.85 / 3, 0.20, 0.85 / 3])
+    assert train_restarts(c, cfg, seeds=(4, 5, 6), progress=False, check_seeds=1).training["selected_seed"] == 4
     np.testing.assert_array_equal(picked.stack.fcrbm.params["Wv"],
                                   train(c, cfg, seed=5, progress=False).stack.fcrbm.params["Wv"])
+    with pytest.raises(ConfigError, match="check_seeds"):
+        train_restarts(c, cfg, seeds=(4,), progress=False, check_seeds=0)
     with pytest.raises(ConfigError, match="repeat"):
         train_restarts(c, cfg, seeds=(1, 1), progress=False)
 

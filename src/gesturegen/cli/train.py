@@ -23,7 +23,8 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--restarts", type=int, default=1, metavar="N",
                    help="train N times (seeds SEED .. SEED+N-1) and keep the run whose motion on the "
-                        "training speech is closest to the real motion (wrist-speed Hellinger); "
+                        "training speech is closest to the real motion (wrist-speed Hellinger, mean of "
+                        "three generation seeds); "
                         "default 1. Restarted runs keep no checkpoint")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in MODEL.ckpt")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

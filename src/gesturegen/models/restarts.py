@@ -25,32 +25,52 @@ from __future__ import annotations
 import sys
 from typing import Sequence
 
+import numpy as np
+
 from ..errors import ConfigError
 from .config import TrainConfig
 from .model import GestureModel
 from .train import train
 
+# Generation seeds the check averages over. One seed was enough for the fold models, whose
+# motion hardly depends on the chain's random numbers; the model trained on the whole ZEGGS
+# training part does depend on them: its training-speech Hellinger read 0.229 / 0.284 / 0.161
+# for generation seeds 0 / 100 / 200 (fifth session), a spread larger than the differences
+# between the four training runs the one-seed check had compared (0.229-0.310).
+CHECK_SEEDS = 3
+CHECK_SEED_STRIDE = 1000      # check j generates training segment k with seed 1000 j + k
+
 
 def train_restarts(corpus, config: TrainConfig | None = None, *, seeds: Sequence[int], progress: bool = True,
-                   gibbs_steps: int = 30) -> GestureModel:
+                   gibbs_steps: int = 30, check_seeds: int = CHECK_SEEDS) -> GestureModel:
     """Train once per seed and return the model with the smallest training-speech Hellinger distance.
 
+    The distance of a run is the mean of :func:`training_check` over ``check_seeds``
+    generation seeds (0, 1000, 2000, ...; segment k of the check uses seed + k).
     The returned model's ``training`` records every run's check (``restarts``: seed,
-    ``speed_std_ratio``, ``hellinger_speed``, seconds) and ``selected_seed``. Ties keep the
-    earlier seed.
+    ``speed_std_ratio`` and ``hellinger_speed``, the means, with ``..._per_check_seed``, and
+    seconds) and ``selected_seed``. Ties keep the earlier seed.
     """
     from ..evaluation.quality import training_check, training_reference
 
     seeds = [int(s) for s in seeds]
     if not seeds:
         raise ConfigError("restarts", "needs at least one seed")
+    if int(check_seeds) != check_seeds or check_seeds < 1:
+        raise ConfigError("check_seeds", f"must be a whole number >= 1, got {check_seeds!r}")
     if len(set(seeds)) != len(seeds):
         raise ConfigError("restarts", f"seeds repeat: {seeds}")
     reference = training_reference(corpus)       # the same for every run
     best, runs = None, []
     for i, seed in enumerate(seeds):
         model = train(corpus, config, seed=seed, progress=progress)
-        check = training_check(corpus, model, gibbs_steps=gibbs_steps, reference=reference)
+        checks = [training_check(corpus, model, seed=CHECK_SEED_STRIDE * j, gibbs_steps=gibbs_steps,
+                                 reference=reference) for j in range(int(check_seeds))]
+        check = {"speed_std_ratio": float(np.mean([c["speed_std_ratio"] for c in checks])),
+                 "hellinger_speed": float(np.mean([c["hellinger_speed"] for c in checks])),
+                 "speed_std_ratio_per_check_seed": [c["speed_std_ratio"] for c in checks],
+                 "hellinger_speed_per_check_seed": [c["hellinger_speed"] for c in checks],
+                 "frames": checks[0]["frames"]}
         runs.append({"seed": seed, "seconds": model.training["seconds"], **check})
         if progress:
             print(f"run {i + 1}/{len(seeds)}, seed {seed}: on the training speech wrist-speed std "
