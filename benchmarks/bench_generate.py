@@ -226,7 +226,8 @@ def format_result(r: dict) -> str:
         f"batched {b['batched']['median_s']:.2f} s -> {b['speedup']:.2f}x faster "
         f"({b['realtime_factor_batched']:.0f}x real time)",
         "  the loop at fewer Gibbs steps: " + ", ".join(
-            f"{k} steps {v['ms_per_frame']:.3f} ms/frame ({v['loop_realtime_factor']:.0f}x real time)"
+            f"{k} step{'s' if int(k) != 1 else ''} {v['ms_per_frame']:.3f} ms/frame "
+            f"({v['loop_realtime_factor']:.0f}x real time)"
             for k, v in sorted(r["gibbs_steps_sweep"].items(), key=lambda kv: int(kv[0]))),
     ]
     return "\n".join(lines)

@@ -254,6 +254,12 @@ def step_generate(model_dir: Path | None, reps: int) -> tuple[dict, list[dict]]:
              median=b["batched"]["median_s"], spread=(b["batched"]["min_s"], b["batched"]["max_s"]),
              n=b["batched"]["reps"], peer="batch=False", peer_median=b["sequential"]["median_s"]),
     ]
+    for k, v in sorted(r["gibbs_steps_sweep"].items(), key=lambda kv: int(kv[0])):
+        if int(k) != r["gibbs_steps"]:
+            name = f"  loop per frame, {k} Gibbs step{'s' if int(k) != 1 else ''}"
+            rows.append(_row(name, median=v["ms_per_frame"] / 1e3, n=r["reps"],
+                             note=f"{v['loop_realtime_factor']:.0f}x real time; calmer motion than "
+                                  f"{r['gibbs_steps']} steps (docs/model-selection.md)"))
     return r, rows
 
 
