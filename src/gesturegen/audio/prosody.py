@@ -28,7 +28,7 @@ import parselmouth
 from ..errors import AudioError, ConfigError
 from .load import as_mono, load_audio
 
-__all__ = ["ProsodyConfig", "Prosody", "extract_prosody", "normalise_pitch",
+__all__ = ["ProsodyConfig", "Prosody", "extract_prosody", "praat_tracks", "normalise_pitch",
            "normalise_intensity", "min_duration_s", "sample_track"]
 
 # Praat's autocorrelation pitch analysis uses a window of 3 periods of the pitch floor
@@ -247,6 +247,37 @@ def _praat_error(name, exc: Exception, duration_s: float, config: ProsodyConfig)
                             f"{config.to_dict()}: {str(exc).splitlines()[0]}")
 
 
+def praat_tracks(samples: np.ndarray, sr: int, times_s: np.ndarray, *, config: ProsodyConfig,
+                 time_step_s: float, start_s: float = 0.0, name="audio") -> tuple[np.ndarray, np.ndarray]:
+    """Praat pitch (Hz, 0 unvoiced) and intensity (dB) of mono ``samples`` at ``times_s``.
+
+    The sound's first sample sits at ``start_s`` (seconds), so a window cut from a longer
+    signal is analysed on that signal's time axis (:class:`gesturegen.generation.GestureStream`);
+    :func:`extract_prosody` calls it with the whole signal at 0.
+    """
+    snd = parselmouth.Sound(np.asarray(samples, dtype=np.float64), sampling_frequency=float(sr),
+                            start_time=float(start_s))
+    try:
+        pitch = snd.to_pitch(time_step=time_step_s, pitch_floor=config.pitch_floor_hz,
+                             pitch_ceiling=config.pitch_ceiling_hz)
+        intensity = snd.to_intensity(minimum_pitch=config.intensity_min_pitch_hz,
+                                     time_step=time_step_s)
+    except parselmouth.PraatError as exc:
+        raise _praat_error(name, exc, samples.shape[0] / sr, config) from None
+
+    f0 = np.asarray(pitch.selected_array["frequency"], dtype=np.float64)   # (P,), 0 unvoiced
+    voiced = np.isfinite(f0) & (f0 > 0)
+    pitch_hz = sample_track(f0, x1_s=pitch.x1, dx_s=pitch.dx, times_s=times_s, defined=voiced,
+                            outside="undefined", fill=0.0)
+    # Floor before interpolating, so that Praat's -300 dB for digital silence (or a NaN)
+    # does not drag the neighbouring frames down.
+    i_db = np.asarray(intensity.values[0], dtype=np.float64)               # (I,)
+    i_db = np.where(np.isfinite(i_db), np.maximum(i_db, _INTENSITY_FLOOR_DB), _INTENSITY_FLOOR_DB)
+    intensity_db = sample_track(i_db, x1_s=intensity.x1, dx_s=intensity.dx, times_s=times_s,
+                                outside="edge")
+    return pitch_hz, intensity_db
+
+
 def extract_prosody(audio, *, sr: int | None = None, fps: float = 30.0,
                     config: ProsodyConfig | None = None,
                     n_frames: int | None = None) -> Prosody:
@@ -317,25 +348,7 @@ def extract_prosody(audio, *, sr: int | None = None, fps: float = 30.0,
     times = np.arange(n_frames) / fps            # t_k = k / fps, never accumulated
 
     step_s = 1.0 / fps if config.time_step_s is None else float(config.time_step_s)
-    snd = parselmouth.Sound(samples.astype(np.float64), sampling_frequency=float(sr))
-    try:
-        pitch = snd.to_pitch(time_step=step_s, pitch_floor=config.pitch_floor_hz,
-                             pitch_ceiling=config.pitch_ceiling_hz)
-        intensity = snd.to_intensity(minimum_pitch=config.intensity_min_pitch_hz,
-                                     time_step=step_s)
-    except parselmouth.PraatError as exc:
-        raise _praat_error(name, exc, duration_s, config) from None
-
-    f0 = np.asarray(pitch.selected_array["frequency"], dtype=np.float64)   # (P,), 0 unvoiced
-    voiced = np.isfinite(f0) & (f0 > 0)
-    pitch_hz = sample_track(f0, x1_s=pitch.x1, dx_s=pitch.dx, times_s=times, defined=voiced,
-                            outside="undefined", fill=0.0)
-    # Floor before interpolating, so that Praat's -300 dB for digital silence (or a NaN)
-    # does not drag the neighbouring frames down.
-    i_db = np.asarray(intensity.values[0], dtype=np.float64)               # (I,)
-    i_db = np.where(np.isfinite(i_db), np.maximum(i_db, _INTENSITY_FLOOR_DB), _INTENSITY_FLOOR_DB)
-    intensity_db = sample_track(i_db, x1_s=intensity.x1, dx_s=intensity.dx, times_s=times,
-                                outside="edge")
+    pitch_hz, intensity_db = praat_tracks(samples, sr, times, config=config, time_step_s=step_s, name=name)
 
     arrays = dict(times=times, pitch_hz=pitch_hz, intensity_db=intensity_db,
                   pitch=normalise_pitch(pitch_hz), intensity=normalise_intensity(intensity_db))

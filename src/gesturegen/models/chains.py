@@ -55,8 +55,16 @@ def _blas_controller() -> ThreadpoolController:
     return ThreadpoolController()
 
 
-def run_chains(stack, seed: np.ndarray, labels: np.ndarray, **kwargs) -> np.ndarray:
+def run_chains(stack, seed: np.ndarray | None, labels: np.ndarray, **kwargs):
     """Generate (B, T, C) normalised frames; see :meth:`HFCRBM.generate` for the meaning.
+
+    ``state=(bottom, top)``, the histories a previous call returned with ``return_state=True``
+    (bottom frames (B, n, C) and top-layer visible vectors (B, m, V), oldest first), continues
+    those chains instead of starting from ``seed`` (which may then be None); with
+    ``return_state=True`` the result is ``(frames, state)``. Continuing is the same
+    computation as one longer call; the random numbers are drawn per call, in chunks of
+    ``CHUNK_FRAMES`` frames, so the draws match only when the calls split the frames alike
+    (with ``init_noise=0``, whatever the split: then the only draws are the uniforms).
 
     BLAS runs single-threaded inside the loop: its products (B rows; at most m V x F = 1800 x
     200 at the default sizes) are too small to split, and with B >= 4 OpenBLAS's threads made
@@ -66,17 +74,21 @@ def run_chains(stack, seed: np.ndarray, labels: np.ndarray, **kwargs) -> np.ndar
         return _run_chains(stack, seed, labels, **kwargs)
 
 
-def _run_chains(stack, seed: np.ndarray, labels: np.ndarray, *, gibbs_steps: int,
+def _run_chains(stack, seed: np.ndarray | None, labels: np.ndarray, *, gibbs_steps: int,
                 rngs: list[np.random.Generator], dtype: np.dtype, init_noise: float,
-                mean_field_last: bool) -> np.ndarray:
+                mean_field_last: bool, state: tuple[np.ndarray, np.ndarray] | None = None,
+                return_state: bool = False):
     crbm, fcrbm = stack.crbm, stack.fcrbm
     B, T, L = labels.shape
     n, m, K = crbm.order, fcrbm.order, gibbs_steps
     C, V, H, F, Fe = crbm.n_visible, fcrbm.n_visible, fcrbm.n_hidden, fcrbm.factors, fcrbm.features
     if L != fcrbm.n_labels:
         raise ValueError(f"labels have {L} columns, the model expects {fcrbm.n_labels}")
-    if seed.shape[0] != B or seed.shape[2] != C:
+    if state is None and (seed.shape[0] != B or seed.shape[2] != C):
         raise ValueError(f"seed shape {seed.shape} does not fit {B} chains of {C} channels")
+    if state is not None and (state[0].shape != (B, n, C) or state[1].shape != (B, m, V)):
+        raise ValueError(f"state shapes {state[0].shape}, {state[1].shape} do not fit {B} chains "
+                         f"(expected ({B}, {n}, {C}) and ({B}, {m}, {V}))")
     if K < 1:
         raise ValueError(f"gibbs_steps must be >= 1, got {K}")
     dt = np.dtype(dtype)
@@ -94,7 +106,7 @@ def _run_chains(stack, seed: np.ndarray, labels: np.ndarray, *, gibbs_steps: int
     Wv, WvT, Wh, WhT = cast(fp["Wv"]), cast(fp["Wv"].T), cast(fp["Wh"]), cast(fp["Wh"].T)
 
     # ring buffers holding each frame twice, and one contiguous "last order frames" view per slot
-    hist_b, hist_t = _seed_state(stack, seed)
+    hist_b, hist_t = _seed_state(stack, seed) if state is None else state
     ring_b = np.empty((B, 2 * n, C), dt)
     ring_t = np.empty((B, 2 * m, V), dt)
     ring_b[:, :n] = hist_b
@@ -185,4 +197,8 @@ def _run_chains(stack, seed: np.ndarray, labels: np.ndarray, *, gibbs_steps: int
             ring_b[:, s] = x
             ring_b[:, s + n] = x
             out[:, t] = x
-    return out.astype(np.float64, copy=False)
+    out = out.astype(np.float64, copy=False)
+    if not return_state:
+        return out
+    # each frame sits in two slots, so the last `order` frames, oldest first, are one slice
+    return out, (ring_b[:, T % n:T % n + n].copy(), ring_t[:, T % m:T % m + m].copy())
