@@ -1,0 +1,281 @@
+"""Live generation: push speech as it arrives, get full-skeleton frames back with a fixed delay.
+
+:func:`~gesturegen.generation.generate` needs the whole utterance. A :class:`GestureStream`
+runs the same pipeline causally, for a microphone or a game's voice chat:
+
+1. **prosody** in blocks of ``block_frames`` frames: Praat on a window of the audio heard so
+   far, from ``context_s`` before the block to ``margin_s`` after it (the window depends only on
+   the block, not on how the audio was cut into pushes);
+2. **labels** of frame t once the prosody of frames up to t + w is known (w = the model's label
+   window, ±1/6 s); correlation labels drawn as ``correlation="random"`` does offline (2 s
+   training stretches drawn uniformly) or a constant. The default offline draw, matched to the
+   speech's prosody, needs each 2 s of speech ahead, so a stream cannot use it;
+3. **the chains** advance one frame at a time from the state the previous frame left
+   (:func:`gesturegen.models.chains.run_chains` with ``state``), so the random numbers are
+   drawn frame by frame whatever the pushes;
+4. **smoothing** (the paper's section 3.5 with our re-check) of frame t once raw frames t + 1
+   and t + 2 exist, from the two frames already smoothed: the same arithmetic as smoothing the
+   whole motion at once.
+
+So the output does not depend on how the audio is cut into pushes, and the same seed gives the
+same motion. It is not the motion :func:`generate` gives for that seed: Praat's pitch tracker
+sets its silence and voicing thresholds from the whole sound, so the windowed prosody differs
+on some frames, and the chains draw their random numbers in another order.
+
+The delay: a frame leaves the stream when the audio reaches ``block_frames - 1`` frames plus
+``margin_s`` past the end of its prosody block, w more frames for its label window and two for
+the smoothing's look-ahead (:attr:`GestureStream.delay_s`; 0.35 s at 30 fps with the
+defaults), plus the compute time of the push.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..audio.load import as_mono
+from ..audio.prosody import ProsodyConfig, min_duration_s, normalise_intensity, normalise_pitch, praat_tracks
+from ..data.corpus import N_CORRELATIONS
+from ..errors import AudioError, ConfigError, ModelError
+from ..models.chains import run_chains
+from .generate import CORRELATION_BLOCK_S, _check_smooth, _check_steps, merge_arms, seed_frames
+from .smoothing import smooth_motion, wrist_position_fn
+
+__all__ = ["GestureStream"]
+
+
+class GestureStream:
+    """Generate arm gestures for speech that arrives piece by piece.
+
+    Parameters
+    ----------
+    model : GestureModel
+    sr : int
+        Sample rate (Hz) of the pushed samples.
+    seed : int or None
+        The same seed gives the same motion for the same audio, however it is pushed.
+    correlation : "random", float in [-1, 1], or array-like of shape (4,)
+        "random": 2 s stretches of training correlation values drawn uniformly (the paper's
+        pseudo-random values); a number or four numbers: constants (see
+        :func:`gesturegen.generation.correlation_track`).
+    initial_pose, gibbs_steps, smooth
+        As for :func:`gesturegen.generation.generate`.
+    block_frames : int
+        Frames of prosody computed per Praat call.
+    context_s, margin_s : float
+        Audio before and after each block that Praat sees.
+
+    Examples
+    --------
+    >>> stream = GestureStream(model, sr=16000, seed=0)        # doctest: +SKIP
+    >>> for chunk in microphone_chunks():                       # doctest: +SKIP
+    ...     frames = stream.push(chunk)      # (n, n_channels): full-skeleton channel values
+    >>> frames = stream.close()              # the rest, up to round(duration * fps) frames
+    """
+
+    def __init__(self, model, *, sr: int, seed=None, correlation="random", initial_pose=None,
+                 gibbs_steps: int = 30, smooth: bool | str = True, block_frames: int = 3,
+                 context_s: float = 2.0, margin_s: float = 0.05):
+        if isinstance(sr, bool) or not isinstance(sr, (int, np.integer)) or sr <= 0:
+            raise ConfigError("sr", f"must be a positive whole number of samples per second, got {sr!r}")
+        if isinstance(block_frames, bool) or not isinstance(block_frames, (int, np.integer)) or block_frames < 1:
+            raise ConfigError("block_frames", f"must be a whole number >= 1, got {block_frames!r}")
+        for key, v in (("context_s", context_s), ("margin_s", margin_s)):
+            if not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(v) or v < 0:
+                raise ConfigError(key, f"must be a number of seconds >= 0, got {v!r}")
+        self.model = model
+        self.sr = int(sr)
+        self.fps = float(model.fps)
+        self._steps = _check_steps(gibbs_steps)
+        self._smooth = _check_smooth(smooth)
+        self._block = int(block_frames)
+        self._context_s = float(context_s)
+        self._margin_s = float(margin_s)
+        self._prosody_cfg = ProsodyConfig.from_dict(model.corpus_config.get("prosody", {}))
+        self._step_s = 1.0 / self.fps if self._prosody_cfg.time_step_s is None else float(self._prosody_cfg.time_step_s)
+        self._w = int(model.label_window)
+        self._corr_mode, self._corr_const = _check_stream_correlation(model, correlation)
+        rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        self._label_rng, self._chain_rng = rng.spawn(2)         # as generate() splits its generator
+        self._corr_block = max(1, min(np.asarray(model.correlations).shape[0],
+                                      int(round(CORRELATION_BLOCK_S * self.fps))))
+        self._corr_values = np.empty((0, N_CORRELATIONS))       # the current correlation stretch
+        self._seed_z = seed_frames(model, initial_pose)[None]   # (1, S, C)
+        self._wrist_fn = wrist_position_fn(model.skeleton, model.channel_index, model.neutral_pose,
+                                           model.wrist_joints)
+        self._last_decoded = model.neutral_pose[model.channel_index].astype(np.float64)   # as generate()
+        # what has arrived and what has been made of it
+        self._audio = np.empty(0, dtype=np.float64)   # samples from _audio_start on
+        self._audio_start = 0                          # index (in the whole stream) of _audio[0]
+        self._n_samples = 0
+        self._pitch: list[float] = []                  # normalised pitch' and intensity', per frame
+        self._intensity: list[float] = []
+        self._n_labels = 0                             # frames whose chain step has run
+        self._state = None
+        self._raw = np.empty((0, len(model.channel_names)))    # decoded frames not yet smoothed
+        self._done = np.empty((0, len(model.channel_names)))   # the last (up to) two smoothed frames
+        self._emitted = 0
+        self._closed = False
+
+    # ------------------------------------------------------------------ public
+    @property
+    def delay_s(self) -> float:
+        """How far past a frame's time the audio must reach before the frame can leave."""
+        frames = (self._block - 1) + self._w + (2 if self._smooth else 0)
+        return frames / self.fps + self._margin_s
+
+    @property
+    def frames_emitted(self) -> int:
+        return self._emitted
+
+    def push(self, samples) -> np.ndarray:
+        """Add speech samples; return the frames that became final [shape=(n, n_channels)]."""
+        if self._closed:
+            raise ConfigError("stream", "the stream is closed; start a new GestureStream")
+        if np.size(samples) == 0:
+            return np.empty((0, self.model.neutral_pose.shape[0]))
+        x, _ = as_mono(samples, sr=self.sr, name="stream")
+        self._audio = np.concatenate([self._audio, np.asarray(x, dtype=np.float64)])
+        self._n_samples += x.shape[0]
+        return self._advance(final=False)
+
+    def close(self) -> np.ndarray:
+        """End of speech: return the remaining frames, so that the stream has given
+        ``round(duration * fps)`` frames in all."""
+        if self._closed:
+            raise ConfigError("stream", "the stream is already closed")
+        need = min_duration_s(self._prosody_cfg)
+        if self._n_samples / self.sr < need * (1 - 1e-9):
+            raise AudioError("stream", f"audio is {self._n_samples / self.sr:.3f} s long; Praat needs at least "
+                                       f"{need:.3f} s")
+        out = self._advance(final=True)
+        self._closed = True
+        return out
+
+    # ------------------------------------------------------------------ stages
+    def _advance(self, *, final: bool) -> np.ndarray:
+        total = int(round(self._n_samples / self.sr * self.fps)) if final else None
+        self._prosody(total)
+        z = self._chains(total)
+        return self._finish(z, final=final)
+
+    def _prosody(self, total: int | None) -> None:
+        """Prosody blocks whose window the audio now covers (all of them, up to ``total``, at the end)."""
+        need = int(math.ceil(min_duration_s(self._prosody_cfg) * self.sr))     # samples Praat needs
+        while True:
+            k0 = len(self._pitch)
+            k1 = k0 + self._block if total is None else min(k0 + self._block, total)
+            if k1 <= k0:
+                break
+            # the window depends on the block only: context before it, margin after its last frame
+            left = max(0, int(math.floor((k0 / self.fps - self._context_s) * self.sr)))
+            right = max(int(math.ceil(((k1 - 1) / self.fps + self._margin_s) * self.sr)), left + need)
+            if total is None and right > self._n_samples:
+                break
+            if total is not None:                                  # the end: all the audio there is
+                right = self._n_samples
+                left = max(0, min(left, right - need))
+            seg = self._audio[left - self._audio_start:right - self._audio_start]
+            times = np.arange(k0, k1) / self.fps
+            pitch_hz, intensity_db = praat_tracks(seg, self.sr, times, config=self._prosody_cfg,
+                                                  time_step_s=self._step_s, start_s=left / self.sr, name="stream")
+            self._pitch.extend(normalise_pitch(pitch_hz).tolist())
+            self._intensity.extend(normalise_intensity(intensity_db).tolist())
+            # drop audio no later block's window reaches (the last one may reach back `need`)
+            keep_from = min(int(math.floor((len(self._pitch) / self.fps - self._context_s) * self.sr)),
+                            self._n_samples - need) - 1
+            if keep_from > self._audio_start:
+                self._audio = self._audio[keep_from - self._audio_start:]
+                self._audio_start = keep_from
+
+    def _labels(self, t: int, last: int | None) -> np.ndarray:
+        """The label vector of frame t (edges padded by repetition, as offline)."""
+        n = len(self._pitch)
+        top = n - 1 if last is None else last
+        idx = np.clip(np.arange(t - self._w, t + self._w + 1), 0, top)
+        pitch = np.asarray(self._pitch)[idx] if n else np.zeros(idx.size)
+        inten = np.asarray(self._intensity)[idx] if n else np.zeros(idx.size)
+        return np.concatenate([pitch, inten, self._correlation(t)])
+
+    def _correlation(self, t: int) -> np.ndarray:
+        if self._corr_mode == "constant":
+            return self._corr_const
+        k = t % self._corr_block
+        if k == 0:
+            pool = np.asarray(self.model.correlations, dtype=np.float64)
+            src = int(self._label_rng.integers(0, pool.shape[0] - self._corr_block + 1))
+            self._corr_values = pool[src:src + self._corr_block]
+        return self._corr_values[k]
+
+    def _chains(self, total: int | None) -> np.ndarray:
+        """Run the chains for every frame whose label window is known."""
+        ready = len(self._pitch) - self._w if total is None else total
+        frames = []
+        st = self.model.stack
+        while self._n_labels < ready:
+            t = self._n_labels
+            y = self._labels(t, None if total is None else total - 1)[None, None, :]
+            z, self._state = run_chains(st, self._seed_z if self._state is None else None, y,
+                                        gibbs_steps=self._steps, rngs=[self._chain_rng], dtype=np.dtype("float32"),
+                                        init_noise=0.01, mean_field_last=False, state=self._state,
+                                        return_state=True)
+            frames.append(z[0])
+            self._n_labels += 1
+        return np.concatenate(frames) if frames else np.empty((0, st.n_channels))
+
+    def _finish(self, z: np.ndarray, *, final: bool) -> np.ndarray:
+        m = self.model
+        if z.shape[0]:
+            # decoding keeps Euler angles continuous: each frame nearest the one before
+            arms = m.codec.decode(m.denormalise(z), reference_deg=self._last_decoded)
+            self._last_decoded = arms[-1]
+            self._raw = np.concatenate([self._raw, arms])
+        if not self._smooth:
+            ready, self._raw = self._raw, self._raw[:0]
+        else:
+            ready = self._smooth_ready(final)
+        if not ready.shape[0]:
+            return np.empty((0, m.neutral_pose.shape[0]))
+        self._emitted += ready.shape[0]
+        return merge_arms(ready, channel_index=m.channel_index, neutral_pose=m.neutral_pose)
+
+    def _smooth_ready(self, final: bool) -> np.ndarray:
+        """Smoothed frames that no longer wait for look-ahead; keeps the last two for the next call."""
+        m, out = self.model, []
+        # the first two frames of a motion are kept as they are (the smoothing starts at frame 2)
+        while self._done.shape[0] < 2 and self._raw.shape[0]:
+            out.append(self._raw[0])
+            self._done = np.concatenate([self._done, self._raw[:1]])
+            self._raw = self._raw[1:]
+        n_final = self._raw.shape[0] if final else self._raw.shape[0] - 2
+        if n_final > 0 and self._done.shape[0] == 2:
+            window = np.concatenate([self._done, self._raw])
+            sm = smooth_motion(window, self._wrist_fn, fps=m.fps, threshold=m.max_wrist_accel,
+                               recheck=self._smooth != "paper")
+            new = sm[2:2 + n_final]
+            out.extend(new)
+            self._done = np.concatenate([self._done, new])[-2:]
+            self._raw = self._raw[n_final:]
+        return np.asarray(out).reshape(-1, self._raw.shape[1])
+
+
+def _check_stream_correlation(model, correlation) -> tuple[str, np.ndarray | None]:
+    if isinstance(correlation, str):
+        if correlation == "random":
+            if np.asarray(model.correlations).shape[0] == 0:
+                raise ModelError(None, "the model holds no training correlation values to sample; "
+                                       "pass a correlation value instead")
+            return "random", None
+        if correlation == "sample":
+            raise ConfigError("correlation", "the prosody-matched draw ('sample') needs each 2 s of speech "
+                                             "ahead; a stream takes 'random' or a value in [-1, 1]")
+        raise ConfigError("correlation", f"expected 'random', a number in [-1, 1] or four numbers, got {correlation!r}")
+    c = np.asarray(correlation, dtype=np.float64)
+    if c.ndim == 0:
+        c = np.full(N_CORRELATIONS, float(c))
+    if c.shape != (N_CORRELATIONS,):
+        raise ConfigError("correlation", f"a stream takes one value or {N_CORRELATIONS} values, got shape {c.shape}")
+    if not np.all(np.isfinite(c)) or np.any(np.abs(c) > 1):
+        raise ConfigError("correlation", "correlation values must be finite and within [-1, 1]")
+    return "constant", c
