@@ -10,6 +10,7 @@ Steps (each module's importable function; peers timed in the same run):
   skips it), whose model also stands in for generation when no default model is shipped;
 * the generation loop vs its flop bound, float32/float64, batched (``bench_model.run``);
 * speech -> BVH end to end, real-time factor, batched ``generate_many`` (``bench_generate.run``);
+* live generation, speech pushed in 100 ms pieces: compute per push and delay (``bench_stream.run``);
 * smoothing 60 s and a 10 s three-panel video (``bench_smoothing.run_benchmark``);
 * evaluation metrics and ``evaluate`` (``bench_evaluate.run``);
 * with ``--long``: 30 minutes of speech, peak RSS and time (``bench_long_input.run``).
@@ -45,6 +46,7 @@ sys.path.insert(0, str(HERE))
 import bench_bvh  # noqa: E402
 import bench_evaluate  # noqa: E402
 import bench_generate  # noqa: E402
+import bench_stream  # noqa: E402
 import bench_long_input  # noqa: E402
 import bench_model  # noqa: E402
 import bench_prepare  # noqa: E402
@@ -263,6 +265,18 @@ def step_generate(model_dir: Path | None, reps: int) -> tuple[dict, list[dict]]:
     return r, rows
 
 
+def step_stream(model_dir: Path | None) -> tuple[dict, list[dict]]:
+    r = bench_stream.run(model=model_dir)
+    if "skipped" in r:
+        return r, []
+    p = r["push_ms"]
+    return r, [_row(f"live stream 60 s, {r['chunk_ms']:.0f} ms pushes", median=p["median"] / 1e3,
+                    spread=(p["min"] / 1e3, p["max"] / 1e3), n=r["pushes"],
+                    note=f"per push; {100 * r['share_of_real_time']:.1f} % of real time in all; delay "
+                         f"{1e3 * r['delay_s']:.0f} ms, a frame out at most {1e3 * r['latency_s_max']:.0f} ms "
+                         "after its time")]
+
+
 def step_smoothing(reps: int) -> tuple[dict, list[dict]]:
     rs = _repeat(lambda: bench_smoothing.run_benchmark(repeats=1), reps)
     n = rs[0]["n_frames"]
@@ -379,6 +393,7 @@ def run_all(out_dir: Path, *, quick: bool = False, long: bool = False, reps: int
             notes.append("no default model shipped: generation uses the model trained in this run")
         do("model", step_model, corpus_dir, model, reps)
         do("generate", step_generate, model, reps)
+        do("stream", step_stream, model)
         do("smoothing", step_smoothing, reps)
         do("evaluate", step_evaluate, reps)
         if long:

@@ -1,0 +1,27 @@
+"""The live-generation benchmark still runs on the shipped model (3 s of speech). No timing is
+asserted: speed belongs to the benchmark itself."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+from pathlib import Path
+
+import pytest
+
+BENCH_DIR = Path(__file__).resolve().parents[1] / "benchmarks"
+HELLO = Path(__file__).resolve().parents[1] / "examples" / "hello.wav"
+
+
+def test_bench_stream_runs_on_the_shipped_model(monkeypatch):
+    monkeypatch.syspath_prepend(str(BENCH_DIR))
+    spec = importlib.util.spec_from_file_location("bench_stream", BENCH_DIR / "bench_stream.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    if bench.default_model_dir() is None:
+        pytest.skip("the package has no default model")
+    out = bench.run(wav=HELLO, seconds=3.0, chunk_ms=100.0)
+    assert out["frames"] == round(3.0 * out["fps"])
+    assert out["pushes"] == 30
+    assert math.isfinite(out["push_ms"]["max"]) and out["latency_s_max"] > out["delay_s"] > 0
+    assert "delay" in bench.format_result(out)
