@@ -36,6 +36,7 @@ _LAZY = {
     "train": "gesturegen.models",
     "generate": "gesturegen.generation",
     "generate_many": "gesturegen.generation",
+    "GestureStream": "gesturegen.generation",
     "smooth_motion": "gesturegen.generation",
     "render_video": "gesturegen.render.video",
     "evaluate": "gesturegen.evaluation.evaluate",
