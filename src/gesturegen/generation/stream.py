@@ -193,9 +193,9 @@ class GestureStream:
         """The label vector of frame t (edges padded by repetition, as offline)."""
         n = len(self._pitch)
         top = n - 1 if last is None else last
-        idx = np.clip(np.arange(t - self._w, t + self._w + 1), 0, top)
-        pitch = np.asarray(self._pitch)[idx] if n else np.zeros(idx.size)
-        inten = np.asarray(self._intensity)[idx] if n else np.zeros(idx.size)
+        idx = np.clip(np.arange(t - self._w, t + self._w + 1), 0, top).tolist()
+        pitch = [self._pitch[i] for i in idx] if n else [0.0] * len(idx)       # O(w), however long the stream
+        inten = [self._intensity[i] for i in idx] if n else [0.0] * len(idx)
         return np.concatenate([pitch, inten, self._correlation(t)])
 
     def _correlation(self, t: int) -> np.ndarray:
