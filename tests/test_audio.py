@@ -161,3 +161,18 @@ def test_real_beat2_float_wav(beat2_wav):
     # DATA.md: 32-bit float PCM, 64.10 s, which Python's wave module cannot read.
     y, sr = load_audio(beat2_wav)
     assert sr == 16000 and abs(y.shape[0] / sr - 64.10) < 0.01
+
+
+@pytest.mark.parametrize("subtype,dtype", [("PCM_16", "int16"), ("PCM_32", "int32"), ("PCM_U8", "uint8")])
+def test_integer_pcm_arrays_are_scaled_as_the_files_are_read(tmp_path, subtype, dtype):
+    """A microphone's int16 buffer means what the same samples mean in a 16-bit WAV: the array
+    and the file read back as the same float signal (for 8-bit, unsigned with offset 128)."""
+    path = tmp_path / f"tone_{subtype}.wav"
+    sf.write(path, _tone(), SR, subtype=subtype)
+    from_file, _ = load_audio(path)
+    raw = sf.read(path, dtype=dtype if dtype != "uint8" else "int16")[0]
+    if dtype == "uint8":                      # soundfile has no uint8 reader: rebuild the bytes
+        raw = (raw.astype(np.int32) // 256 + 128).astype(np.uint8)
+    from_array, _ = as_mono(raw.astype(dtype), sr=SR)
+    np.testing.assert_allclose(from_array, from_file, atol=1e-7)
+    assert 0.45 < np.abs(from_array).max() < 0.55           # the 0.5 tone, not thousands

@@ -25,7 +25,10 @@ def as_mono(samples, *, sr, name: str | os.PathLike | None = None) -> tuple[np.n
     Parameters
     ----------
     samples : array_like [shape=(n,) or (n, channels)]
-        The signal, channels last (soundfile's layout); several channels are averaged.
+        The signal, channels last (soundfile's layout); several channels are averaged. Floats
+        are full scale at ±1; integer PCM (int16 from a microphone, say) is scaled to ±1 as
+        soundfile reads such files (signed: / 2^(bits-1); unsigned: offset by 2^(bits-1) first,
+        the 8-bit WAV convention).
     sr : int
         Sample rate in Hz (a positive whole number).
     name : str or os.PathLike, optional
@@ -54,6 +57,9 @@ def as_mono(samples, *, sr, name: str | os.PathLike | None = None) -> tuple[np.n
     x = np.asarray(samples)
     if not (np.issubdtype(x.dtype, np.floating) or np.issubdtype(x.dtype, np.integer)):
         raise AudioError(name, f"samples have dtype {x.dtype}; expected a numeric (float) array")
+    if np.issubdtype(x.dtype, np.integer):
+        half = float(2 ** (8 * x.dtype.itemsize - 1))
+        x = (x.astype(np.float64) - (half if np.issubdtype(x.dtype, np.unsignedinteger) else 0.0)) / half
     if x.ndim == 2:
         if x.shape[1] == 0:
             raise AudioError(name, "audio has 0 channels")
