@@ -180,3 +180,11 @@ def test_stream_errors(model, hello):
         st.push(x[:10])
     with pytest.raises(ConfigError, match="closed"):
         st.close()
+
+
+def test_a_microphones_int16_buffer_streams_like_its_float_samples(model, hello):
+    x, sr = hello
+    pcm = np.round(x[: sr] * 32767).astype(np.int16)
+    as_float, _ = _stream(model, pcm.astype(np.float32) / 32768, sr, [4000, 9000], seed=1)
+    as_int, _ = _stream(model, pcm, sr, [4000, 9000], seed=1)
+    np.testing.assert_array_equal(as_int, as_float)

@@ -130,7 +130,11 @@ class GestureStream:
         return self._emitted
 
     def push(self, samples) -> np.ndarray:
-        """Add speech samples; return the frames that became final [shape=(n, n_channels)]."""
+        """Add speech samples; return the frames that became final [shape=(n, n_channels)].
+
+        ``samples``: shape (n,) or (n, channels); floats at full scale ±1, or integer PCM such
+        as a microphone's int16 buffer (scaled as a WAV of that depth is read).
+        """
         if self._closed:
             raise ConfigError("stream", "the stream is closed; start a new GestureStream")
         if np.size(samples) == 0:
