@@ -115,11 +115,11 @@ def test_windowed_prosody_of_a_steady_tone_is_praats(model):
     st.close()
     off = extract_prosody(x, sr=sr, fps=model.fps)
     inner = slice(5, off.n_frames - 5)
-    streamed_pitch = np.asarray(st._pitch)[inner]
+    streamed_pitch = st.prosody[inner, 0]
     np.testing.assert_allclose(streamed_pitch, off.pitch[inner], atol=1e-3)
     np.testing.assert_allclose(np.exp(streamed_pitch + 4) - 1, 200.0, rtol=5e-3)
     level = 20 * np.log10(amp / np.sqrt(2) / 2e-5)             # dB re 20 µPa, as Praat computes it
-    np.testing.assert_allclose(np.exp(np.asarray(st._intensity)[inner] + 3), level, atol=0.2)
+    np.testing.assert_allclose(np.exp(st.prosody[inner, 1] + 3), level, atol=0.2)
 
 
 def test_windowed_prosody_of_speech_follows_praat_on_the_whole_sound(model, hello):
@@ -132,7 +132,8 @@ def test_windowed_prosody_of_speech_follows_praat_on_the_whole_sound(model, hell
         st.push(x[a:a + 1600])
     st.close()
     off = extract_prosody(x, sr=sr, fps=model.fps)
-    p, i = np.asarray(st._pitch), np.asarray(st._intensity)
+    p, i = st.prosody.T
+    assert st.prosody.shape == (off.n_frames, 2)
     assert np.mean((p > 0) == (off.pitch > 0)) >= 0.9
     both = (p > 0) & (off.pitch > 0)
     assert np.median(np.abs(np.exp(p[both] + 4) - 1 - off.pitch_hz[both]) / off.pitch_hz[both]) < 0.02

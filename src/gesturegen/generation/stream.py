@@ -129,6 +129,12 @@ class GestureStream:
     def frames_emitted(self) -> int:
         return self._emitted
 
+    @property
+    def prosody(self) -> np.ndarray:
+        """The normalised pitch' and intensity' computed so far [shape=(n, 2)], one row per frame."""
+        return np.stack([np.asarray(self._pitch, dtype=np.float64),
+                         np.asarray(self._intensity, dtype=np.float64)], axis=1).reshape(-1, 2)
+
     def push(self, samples) -> np.ndarray:
         """Add speech samples; return the frames that became final [shape=(n, n_channels)].
 
