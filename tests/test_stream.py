@@ -189,3 +189,25 @@ def test_a_microphones_int16_buffer_streams_like_its_float_samples(model, hello)
     as_float, _ = _stream(model, pcm.astype(np.float32) / 32768, sr, [4000, 9000], seed=1)
     as_int, _ = _stream(model, pcm, sr, [4000, 9000], seed=1)
     np.testing.assert_array_equal(as_int, as_float)
+
+
+def test_cli_live_writes_what_a_stream_makes(model, hello, tmp_path, capsys):
+    import soundfile as sf
+
+    from gesturegen.cli import main
+    from gesturegen.motion.bvh import read_bvh
+
+    x, sr = hello
+    wav = tmp_path / "two.wav"
+    sf.write(wav, x[: 2 * sr], sr, subtype="FLOAT")
+    out = tmp_path / "live.bvh"
+    assert main(["generate", str(wav), "-o", str(out), "--live", "--seed", "1", "--quiet"]) == 0
+    api, _ = _stream(model, x[: 2 * sr], sr, list(range(1600, 2 * sr, 1600)), seed=1)
+    written = read_bvh(out)
+    assert written.n_frames == api.shape[0] == round(2 * model.fps)
+    np.testing.assert_allclose(written.values, api, atol=1e-3)      # the BVH's printed precision
+    bad = tmp_path / "bad.bvh"
+    assert main(["generate", str(wav), "-o", str(bad), "--live", "--correlation", "sample"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: --correlation: live generation")
+    assert not bad.exists()

@@ -57,11 +57,15 @@ def register(sub) -> None:
                    help="also write a stick-figure preview with the speech; without a path (or with "
                         "several inputs) it goes beside the BVH as <stem>.mp4")
     p.add_argument("--seed", type=int, default=0, help="random seed; the same seed gives the same motion (default 0)")
-    p.add_argument("--correlation", type=correlation_arg, default="sample", metavar="X",
+    p.add_argument("--correlation", type=correlation_arg, default=None, metavar="X",
                    help="how closely motion follows prosody: 'sample' (drawn from training stretches "
                         "whose prosody matches the speech; default), 'random' (drawn uniformly from the "
-                        "training data, the paper's choice), a number in [-1, 1], or a CSV/NPY curve "
-                        "with one row per frame (1 or 4 columns)")
+                        "training data, the paper's choice; the default with --live), a number in "
+                        "[-1, 1], or a CSV/NPY curve with one row per frame (1 or 4 columns)")
+    p.add_argument("--live", action="store_true",
+                   help="make the motion as live generation would (gesturegen.GestureStream): the "
+                        "speech pushed in 100 ms pieces, 0.35 s behind it; correlation 'random' or "
+                        "a number")
     p.add_argument("--initial-pose", metavar="POSE.bvh", help="seed pose (first frames of a BVH of the training skeleton)")
     p.add_argument("--gibbs-steps", type=int, default=30, help="top-layer Gibbs steps per frame (default 30)")
     smoothing = p.add_mutually_exclusive_group()
@@ -90,6 +94,31 @@ def _outputs(speech: list[str], output: str, video) -> tuple[list[tuple[Path, Pa
     return [(out, vid)], None
 
 
+LIVE_PIECE_S = 0.1      # --live pushes the speech in pieces of this length, as a microphone would
+
+
+def _live(model, speech, **kw):
+    """The motion a :class:`GestureStream` makes when ``speech`` is pushed piece by piece."""
+    import numpy as np
+
+    from ..audio.load import load_audio
+    from ..errors import GestureGenError
+    from ..generation import GestureStream
+    from ..motion.types import Motion
+
+    samples, sr = load_audio(speech)
+    try:
+        stream = GestureStream(model, sr=sr, **kw)
+        step = max(1, int(round(LIVE_PIECE_S * sr)))
+        frames = [stream.push(samples[a:a + step]) for a in range(0, samples.shape[0], step)]
+        frames.append(stream.close())
+    except GestureGenError as exc:
+        if exc.path in (None, "stream"):
+            raise type(exc)(speech, exc.message) from None
+        raise
+    return Motion(model.skeleton, np.concatenate(frames), 1.0 / model.fps)
+
+
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -110,13 +139,21 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError(target, "cannot write there: the folder does not exist")
         if not os.access(folder, os.W_OK):
             raise ConfigError(target, "cannot write there: the folder is not writable")
+    correlation = args.correlation if args.correlation is not None else "random" if args.live else "sample"
+    if args.live and (correlation == "sample" or isinstance(correlation, Path)):
+        raise ConfigError("--correlation", "live generation takes 'random' or a number: the prosody-matched "
+                                           "draw and curves need the speech ahead")
     model_dir = args.model if args.model else default_model_path()
     model = GestureModel.load(model_dir)
-    correlation = _load_curve(args.correlation) if isinstance(args.correlation, Path) else args.correlation
-    motions = generate_many(model, args.speech, seeds=[args.seed] * len(args.speech),
-                            correlation=correlation, initial_pose=args.initial_pose,
-                            gibbs_steps=args.gibbs_steps,
-                            smooth=False if args.no_smooth else "paper" if args.paper_smoothing else True)
+    correlation = _load_curve(correlation) if isinstance(correlation, Path) else correlation
+    smooth = False if args.no_smooth else "paper" if args.paper_smoothing else True
+    if args.live:
+        motions = [_live(model, s, seed=args.seed, correlation=correlation, initial_pose=args.initial_pose,
+                         gibbs_steps=args.gibbs_steps, smooth=smooth) for s in args.speech]
+    else:
+        motions = generate_many(model, args.speech, seeds=[args.seed] * len(args.speech),
+                                correlation=correlation, initial_pose=args.initial_pose,
+                                gibbs_steps=args.gibbs_steps, smooth=smooth)
     if out_dir is not None:
         out_dir.mkdir(exist_ok=True)      # checked above: its parent exists and is writable
     bar = tqdm(total=len(pairs), desc="writing", unit="file", disable=args.quiet or len(pairs) < 2,
