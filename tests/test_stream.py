@@ -211,3 +211,11 @@ def test_cli_live_writes_what_a_stream_makes(model, hello, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: --correlation: live generation")
     assert not bad.exists()
+
+
+def test_a_stream_starts_from_the_initial_pose(model, hello, zeggs_pose_bvh):
+    x, sr = hello
+    neutral, _ = _stream(model, x[:sr], sr, [], seed=0)
+    posed, _ = _stream(model, x[:sr], sr, [], seed=0, initial_pose=zeggs_pose_bvh)
+    assert posed.shape == neutral.shape
+    assert np.abs(posed[:3] - neutral[:3]).max() > 1.0          # the first frames start elsewhere
