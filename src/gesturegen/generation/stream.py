@@ -39,7 +39,7 @@ from ..audio.prosody import ProsodyConfig, min_duration_s, normalise_intensity, 
 from ..data.corpus import N_CORRELATIONS
 from ..errors import AudioError, ConfigError, ModelError
 from ..models.chains import run_chains
-from .generate import CORRELATION_BLOCK_S, _check_smooth, _check_steps, merge_arms, seed_frames
+from .generate import CORRELATION_BLOCK_S, _check_smooth, _check_steps, correlation_track, merge_arms, seed_frames
 from .smoothing import smooth_motion, wrist_position_fn
 
 __all__ = ["GestureStream"]
@@ -98,8 +98,8 @@ class GestureStream:
         self._corr_mode, self._corr_const = _check_stream_correlation(model, correlation)
         rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         self._label_rng, self._chain_rng = rng.spawn(2)         # as generate() splits its generator
-        self._corr_block = max(1, min(np.asarray(model.correlations).shape[0],
-                                      int(round(CORRELATION_BLOCK_S * self.fps))))
+        self._pool = np.asarray(model.correlations, dtype=np.float64)      # training correlation values
+        self._corr_block = max(1, min(self._pool.shape[0], int(round(CORRELATION_BLOCK_S * self.fps))))
         self._corr_values = np.empty((0, N_CORRELATIONS))       # the current correlation stretch
         self._seed_z = seed_frames(model, initial_pose)[None]   # (1, S, C)
         self._wrist_fn = wrist_position_fn(model.skeleton, model.channel_index, model.neutral_pose,
@@ -201,11 +201,10 @@ class GestureStream:
 
     def _labels(self, t: int, last: int | None) -> np.ndarray:
         """The label vector of frame t (edges padded by repetition, as offline)."""
-        n = len(self._pitch)
-        top = n - 1 if last is None else last
+        top = len(self._pitch) - 1 if last is None else last
         idx = np.clip(np.arange(t - self._w, t + self._w + 1), 0, top).tolist()
-        pitch = [self._pitch[i] for i in idx] if n else [0.0] * len(idx)       # O(w), however long the stream
-        inten = [self._intensity[i] for i in idx] if n else [0.0] * len(idx)
+        pitch = [self._pitch[i] for i in idx]              # O(w), however long the stream
+        inten = [self._intensity[i] for i in idx]
         return np.concatenate([pitch, inten, self._correlation(t)])
 
     def _correlation(self, t: int) -> np.ndarray:
@@ -213,9 +212,8 @@ class GestureStream:
             return self._corr_const
         k = t % self._corr_block
         if k == 0:
-            pool = np.asarray(self.model.correlations, dtype=np.float64)
-            src = int(self._label_rng.integers(0, pool.shape[0] - self._corr_block + 1))
-            self._corr_values = pool[src:src + self._corr_block]
+            src = int(self._label_rng.integers(0, self._pool.shape[0] - self._corr_block + 1))
+            self._corr_values = self._pool[src:src + self._corr_block]
         return self._corr_values[k]
 
     def _chains(self, total: int | None) -> np.ndarray:
@@ -281,11 +279,7 @@ def _check_stream_correlation(model, correlation) -> tuple[str, np.ndarray | Non
             raise ConfigError("correlation", "the prosody-matched draw ('sample') needs each 2 s of speech "
                                              "ahead; a stream takes 'random' or a value in [-1, 1]")
         raise ConfigError("correlation", f"expected 'random', a number in [-1, 1] or four numbers, got {correlation!r}")
-    c = np.asarray(correlation, dtype=np.float64)
-    if c.ndim == 0:
-        c = np.full(N_CORRELATIONS, float(c))
-    if c.shape != (N_CORRELATIONS,):
-        raise ConfigError("correlation", f"a stream takes one value or {N_CORRELATIONS} values, got shape {c.shape}")
-    if not np.all(np.isfinite(c)) or np.any(np.abs(c) > 1):
-        raise ConfigError("correlation", "correlation values must be finite and within [-1, 1]")
-    return "constant", c
+    shape = np.shape(correlation)
+    if shape not in ((), (N_CORRELATIONS,)):
+        raise ConfigError("correlation", f"a stream takes one value or {N_CORRELATIONS} values, got shape {shape}")
+    return "constant", correlation_track(model, 1, correlation, rng=None)[0]      # checks the values
