@@ -37,16 +37,10 @@ class StreamedModel:
         return getattr(self._model, name)
 
     def generate(self, audio, *, sr, seed=None, gibbs_steps=30, smooth=True, correlation="random"):
-        from gesturegen.audio.load import as_mono
-        from gesturegen.generation import GestureStream
-        from gesturegen.motion.types import Motion
+        from gesturegen.generation import stream_motion
 
-        x, sr = as_mono(audio, sr=sr)
-        stream = GestureStream(self._model, sr=sr, seed=seed, gibbs_steps=gibbs_steps, smooth=smooth,
-                               correlation=correlation)
-        step = max(1, int(round(self._piece_s * sr)))
-        frames = [stream.push(x[a:a + step]) for a in range(0, x.shape[0], step)] + [stream.close()]
-        return Motion(self._model.skeleton, np.concatenate(frames), 1.0 / self._model.fps)
+        return stream_motion(self._model, audio, sr=sr, piece_s=self._piece_s, seed=seed,
+                             gibbs_steps=gibbs_steps, smooth=smooth, correlation=correlation)
 
 
 def _means(q: dict) -> str:

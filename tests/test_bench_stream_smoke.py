@@ -13,8 +13,7 @@ BENCH_DIR = Path(__file__).resolve().parents[1] / "benchmarks"
 HELLO = Path(__file__).resolve().parents[1] / "examples" / "hello.wav"
 
 
-def test_bench_stream_runs_on_the_shipped_model(monkeypatch):
-    monkeypatch.syspath_prepend(str(BENCH_DIR))
+def test_bench_stream_runs_on_the_shipped_model():
     spec = importlib.util.spec_from_file_location("bench_stream", BENCH_DIR / "bench_stream.py")
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)

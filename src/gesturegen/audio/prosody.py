@@ -248,13 +248,15 @@ def _praat_error(name, exc: Exception, duration_s: float, config: ProsodyConfig)
 
 
 def praat_tracks(samples: np.ndarray, sr: int, times_s: np.ndarray, *, config: ProsodyConfig,
-                 time_step_s: float, start_s: float = 0.0, name="audio") -> tuple[np.ndarray, np.ndarray]:
+                 fps: float, start_s: float = 0.0, name="audio") -> tuple[np.ndarray, np.ndarray]:
     """Praat pitch (Hz, 0 unvoiced) and intensity (dB) of mono ``samples`` at ``times_s``.
 
-    The sound's first sample sits at ``start_s`` (seconds), so a window cut from a longer
+    Praat's time step is ``config.time_step_s``, or one motion frame (1 / ``fps``) when that is
+    None. The sound's first sample sits at ``start_s`` (seconds), so a window cut from a longer
     signal is analysed on that signal's time axis (:class:`gesturegen.generation.GestureStream`);
     :func:`extract_prosody` calls it with the whole signal at 0.
     """
+    time_step_s = 1.0 / fps if config.time_step_s is None else float(config.time_step_s)
     snd = parselmouth.Sound(np.asarray(samples, dtype=np.float64), sampling_frequency=float(sr),
                             start_time=float(start_s))
     try:
@@ -347,8 +349,7 @@ def extract_prosody(audio, *, sr: int | None = None, fps: float = 30.0,
     n_frames = int(n_frames)
     times = np.arange(n_frames) / fps            # t_k = k / fps, never accumulated
 
-    step_s = 1.0 / fps if config.time_step_s is None else float(config.time_step_s)
-    pitch_hz, intensity_db = praat_tracks(samples, sr, times, config=config, time_step_s=step_s, name=name)
+    pitch_hz, intensity_db = praat_tracks(samples, sr, times, config=config, fps=fps, name=name)
 
     arrays = dict(times=times, pitch_hz=pitch_hz, intensity_db=intensity_db,
                   pitch=normalise_pitch(pitch_hz), intensity=normalise_intensity(intensity_db))

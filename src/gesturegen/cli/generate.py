@@ -94,31 +94,6 @@ def _outputs(speech: list[str], output: str, video) -> tuple[list[tuple[Path, Pa
     return [(out, vid)], None
 
 
-LIVE_PIECE_S = 0.1      # --live pushes the speech in pieces of this length, as a microphone would
-
-
-def _live(model, speech, **kw):
-    """The motion a :class:`GestureStream` makes when ``speech`` is pushed piece by piece."""
-    import numpy as np
-
-    from ..audio.load import load_audio
-    from ..errors import GestureGenError
-    from ..generation import GestureStream
-    from ..motion.types import Motion
-
-    samples, sr = load_audio(speech)
-    try:
-        stream = GestureStream(model, sr=sr, **kw)
-        step = max(1, int(round(LIVE_PIECE_S * sr)))
-        frames = [stream.push(samples[a:a + step]) for a in range(0, samples.shape[0], step)]
-        frames.append(stream.close())
-    except GestureGenError as exc:
-        if exc.path in (None, "stream"):
-            raise type(exc)(speech, exc.message) from None
-        raise
-    return Motion(model.skeleton, np.concatenate(frames), 1.0 / model.fps)
-
-
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -148,8 +123,10 @@ def run(args: argparse.Namespace) -> int:
     correlation = _load_curve(correlation) if isinstance(correlation, Path) else correlation
     smooth = False if args.no_smooth else "paper" if args.paper_smoothing else True
     if args.live:
-        motions = [_live(model, s, seed=args.seed, correlation=correlation, initial_pose=args.initial_pose,
-                         gibbs_steps=args.gibbs_steps, smooth=smooth) for s in args.speech]
+        from ..generation import stream_motion
+
+        motions = [stream_motion(model, s, seed=args.seed, correlation=correlation, initial_pose=args.initial_pose,
+                                 gibbs_steps=args.gibbs_steps, smooth=smooth) for s in args.speech]
     else:
         motions = generate_many(model, args.speech, seeds=[args.seed] * len(args.speech),
                                 correlation=correlation, initial_pose=args.initial_pose,

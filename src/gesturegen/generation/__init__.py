@@ -3,7 +3,7 @@
 
 from .generate import correlation_track, generate, generate_many, merge_arms, seed_frames, speech_labels
 from .smoothing import smooth_motion, wrist_acceleration, wrist_position_fn
-from .stream import GestureStream
+from .stream import GestureStream, stream_motion
 
 __all__ = ["generate", "generate_many", "GestureStream", "merge_arms", "correlation_track", "seed_frames",
-           "speech_labels", "smooth_motion", "wrist_acceleration", "wrist_position_fn"]
+           "speech_labels", "stream_motion", "smooth_motion", "wrist_acceleration", "wrist_position_fn"]

@@ -31,6 +31,7 @@ defaults), plus the compute time of the push.
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 
@@ -42,7 +43,10 @@ from ..models.chains import run_chains
 from .generate import CORRELATION_BLOCK_S, _check_smooth, _check_steps, correlation_track, merge_arms, seed_frames
 from .smoothing import smooth_motion, wrist_position_fn
 
-__all__ = ["GestureStream"]
+__all__ = ["GestureStream", "stream_motion"]
+
+# stream_motion pushes a recording in pieces of this length, as a microphone callback might
+PIECE_S = 0.1
 
 
 class GestureStream:
@@ -93,7 +97,6 @@ class GestureStream:
         self._context_s = float(context_s)
         self._margin_s = float(margin_s)
         self._prosody_cfg = ProsodyConfig.from_dict(model.corpus_config.get("prosody", {}))
-        self._step_s = 1.0 / self.fps if self._prosody_cfg.time_step_s is None else float(self._prosody_cfg.time_step_s)
         self._w = int(model.label_window)
         self._corr_mode, self._corr_const = _check_stream_correlation(model, correlation)
         rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
@@ -188,8 +191,8 @@ class GestureStream:
                 left = max(0, min(left, right - need))
             seg = self._audio[left - self._audio_start:right - self._audio_start]
             times = np.arange(k0, k1) / self.fps
-            pitch_hz, intensity_db = praat_tracks(seg, self.sr, times, config=self._prosody_cfg,
-                                                  time_step_s=self._step_s, start_s=left / self.sr, name="stream")
+            pitch_hz, intensity_db = praat_tracks(seg, self.sr, times, config=self._prosody_cfg, fps=self.fps,
+                                                  start_s=left / self.sr, name="stream")
             self._pitch.extend(normalise_pitch(pitch_hz).tolist())
             self._intensity.extend(normalise_intensity(intensity_db).tolist())
             # drop audio no later block's window reaches (the last one may reach back `need`)
@@ -266,6 +269,33 @@ class GestureStream:
             self._done = np.concatenate([self._done, new])[-2:]
             self._raw = self._raw[n_final:]
         return np.asarray(out).reshape(-1, self._raw.shape[1])
+
+
+def stream_motion(model, audio, *, sr: int | None = None, piece_s: float = PIECE_S, **kwargs):
+    """The motion a :class:`GestureStream` makes when a recording is pushed piece by piece.
+
+    ``audio``: a sound file, or samples with ``sr``; ``piece_s``: the length of each push;
+    ``kwargs``: :class:`GestureStream`'s settings. Returns a :class:`~gesturegen.motion.types.Motion`
+    of ``round(duration * fps)`` frames (what ``gesturegen generate --live`` writes).
+    """
+    from ..audio.load import load_audio
+    from ..errors import GestureGenError
+    from ..motion.types import Motion
+
+    if isinstance(audio, (str, os.PathLike)):
+        samples, sr = load_audio(audio)
+    else:
+        samples, sr = as_mono(audio, sr=sr)
+    try:
+        stream = GestureStream(model, sr=sr, **kwargs)
+        step = max(1, int(round(piece_s * sr)))
+        frames = [stream.push(samples[a:a + step]) for a in range(0, samples.shape[0], step)]
+        frames.append(stream.close())
+    except GestureGenError as exc:
+        if isinstance(audio, (str, os.PathLike)) and exc.path in (None, "stream"):
+            raise type(exc)(audio, exc.message) from None     # name the file, not "stream"
+        raise
+    return Motion(model.skeleton, np.concatenate(frames), 1.0 / model.fps)
 
 
 def _check_stream_correlation(model, correlation) -> tuple[str, np.ndarray | None]:
