@@ -50,18 +50,21 @@ def test_the_speech_level_is_the_voiced_median_unless_given():
 
 def test_weight_ramps_in_a_long_pause_and_dips_in_a_short_one():
     cfg = RestConfig()
-    active = np.ones(n(8.0), dtype=bool)
+    active = np.ones(n(10.0), dtype=bool)
     active[n(2.0):n(5.0)] = False          # 3 s pause
-    active[n(6.0):n(6.6)] = False          # 0.6 s pause
+    short = slice(n(6.0), n(6.0 + cfg.delay_s + 0.3))
+    active[short] = False                  # a pause just longer than the delay
+    brief = slice(n(8.0), n(8.0 + cfg.delay_s - 0.1))
+    active[brief] = False                  # a pause shorter than the delay
     w = rest_weight(active, fps=FPS, config=cfg, start_at_rest=False)
     assert w[:n(2.0)].max() == 0.0 and w[n(5.0):n(6.0)].max() == 0.0
     assert w[n(2.0) + n(cfg.delay_s) - 1] == 0.0                      # still moving just into the pause
     assert w[n(2.0) + n(cfg.delay_s + cfg.rise_s) + 1] == 1.0         # at rest after the rise
     assert w[n(5.0) - n(cfg.lead_s) - 1] == 1.0                       # until the lead before speech
     assert 0 < w[n(5.0) - 2] < 0.1                                    # almost up when the words come
-    assert np.all(np.diff(w[n(2.0):n(3.0)]) >= 0) and np.all(np.diff(w[n(4.5):n(5.0)]) <= 0)
-    short = w[n(6.0):n(6.6)]
-    assert 0 < short.max() < 0.5                                      # a short pause only dips
+    assert np.all(np.diff(w[n(2.0):n(3.5)]) >= 0) and np.all(np.diff(w[n(4.5):n(5.0)]) <= 0)
+    assert 0 < w[short].max() < 0.5                                   # a short pause only dips
+    assert w[brief].max() == 0.0                                      # a gap under the delay: none
 
 
 def test_generation_starts_at_rest_and_a_silent_start_stays_there():
@@ -69,12 +72,13 @@ def test_generation_starts_at_rest_and_a_silent_start_stays_there():
     w = rest_weight(active, fps=FPS)
     assert w[0] == 1.0 and w[int(RestConfig().blend_in_s * FPS)] == 0.0
     assert np.all(np.diff(w) <= 0)
-    active[:45] = False
+    cfg = RestConfig()
+    active[:75] = False
     w = rest_weight(active, fps=FPS)
-    assert np.all(w[:45 - int(RestConfig().lead_s * FPS) - 1] == 1.0)
+    assert np.all(w[:75 - int(cfg.lead_s * FPS) - 1] == 1.0)
     # from a given initial pose a silent start comes to rest as any pause does
     w = rest_weight(active, fps=FPS, start_at_rest=False)
-    assert w[0] == 0.0 and w[int(RestConfig().delay_s * FPS)] == 0.0 and w[20] > 0.5
+    assert w[0] == 0.0 and w[int(cfg.delay_s * FPS)] == 0.0 and w[int((cfg.delay_s + cfg.rise_s) * FPS) + 1] == 1.0
 
 
 def test_a_stream_hearing_a_prefix_gets_the_offline_weights_but_for_the_lead():

@@ -78,8 +78,8 @@ class RestConfig:
     below_db: float = 20.0
     min_gap_s: float = 0.15
     min_sound_s: float = 0.1
-    delay_s: float = 0.2
-    rise_s: float = 0.6
+    delay_s: float = 0.9
+    rise_s: float = 0.4
     lead_s: float = 0.4
     blend_in_s: float = 0.5
 
@@ -246,7 +246,7 @@ class RetimeConfig:
         ... and one ``ramp_db`` above that is fully speech (the rate ramps in between).
     """
 
-    slow: float = 0.3
+    slow: float = 0.4
     fast: float = 1.6
     catch_per_s: float = 4.0
     below_db: float = 20.0
