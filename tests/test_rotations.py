@@ -175,3 +175,14 @@ def test_inputs_are_not_modified(rng):
 def test_unknown_order_is_rejected():
     with pytest.raises(ValueError, match="Euler order 'XYX'"):
         rot.euler_to_matrix(np.zeros(3), "XYX")
+
+
+def test_joints_by_order_groups_joints_sharing_an_order_in_first_seen_order():
+    from gesturegen.motion.rotations import joints_by_order
+
+    joints = [(np.array([0, 1, 2]), "ZXY"), (np.array([3, 4, 5]), "ZYX"), (np.array([6, 7, 8]), "ZXY")]
+    groups = joints_by_order(joints)
+    assert [g[0] for g in groups] == ["ZXY", "ZYX"]
+    np.testing.assert_array_equal(groups[0][1], [[0, 1, 2], [6, 7, 8]])
+    np.testing.assert_array_equal(groups[0][2], [0, 2])
+    np.testing.assert_array_equal(groups[1][1], [[3, 4, 5]])

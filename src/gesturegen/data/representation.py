@@ -25,7 +25,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
-from ..motion.rotations import euler_to_quaternion, exp_map_to_euler, nearest_euler, quaternion_to_exp_map
+from ..motion.rotations import (
+    euler_to_quaternion,
+    exp_map_to_euler,
+    joints_by_order,
+    nearest_euler,
+    quaternion_to_exp_map,
+)
 from ..motion.types import Skeleton
 
 REPRESENTATIONS = ("euler", "expmap")
@@ -103,6 +109,7 @@ class ArmCodec:
         # per-joint layout, computed (and validated) once
         object.__setattr__(self, "_joint_groups",
                            self._find_groups() if self.representation == "expmap" else [])
+        object.__setattr__(self, "_by_order", joints_by_order(self._joint_groups))
 
     def _groups(self) -> list[tuple[np.ndarray, str]]:
         return self._joint_groups
@@ -180,7 +187,9 @@ class ArmCodec:
         single = f.ndim == 1
         f2 = f[None] if single else f
         groups = self._groups()
-        e = np.stack([exp_map_to_euler(f2[:, idx], order) for idx, order in groups], axis=1)   # (T, J, 3)
+        e = np.empty((f2.shape[0], len(groups), 3))                                       # (T, J, 3)
+        for order, cols, js in self._by_order:
+            e[:, js] = exp_map_to_euler(f2[:, cols], order)
         ref = None if reference_deg is None else np.stack(
             [np.asarray(reference_deg, dtype=np.float64)[idx] for idx, _ in groups])
         e = continuous_euler(e, reference_deg=ref)

@@ -42,7 +42,7 @@ import numpy as np
 from ..audio.prosody import SpeechReference, speech_reference
 from ..data.resample import slerp
 from ..errors import ConfigError
-from ..motion.rotations import euler_to_quaternion, nearest_euler, quaternion_to_euler
+from ..motion.rotations import euler_to_quaternion, joints_by_order, nearest_euler, quaternion_to_euler
 
 # Intensity (dB) at or below which a frame is digital silence: Praat's -300 dB for all-zero
 # samples, floored at 0 dB by the prosody extraction.
@@ -214,13 +214,14 @@ def blend_to_rest(arms_deg: np.ndarray, rest_deg: np.ndarray, weight: np.ndarray
     if not moved.any():
         return out
     covered = np.zeros(x.shape[1], dtype=bool)
-    for idx, order in joints:
-        idx = np.asarray(idx)
-        covered[idx] = True
-        q = euler_to_quaternion(x[moved][:, idx], order)                        # (m, 4)
-        qr = np.broadcast_to(euler_to_quaternion(rest[idx], order), q.shape)
-        e = quaternion_to_euler(slerp(q, qr, w[moved]), order)
-        out[np.flatnonzero(moved)[:, None], idx[None, :]] = nearest_euler(e, x[moved][:, idx])
+    rows = np.flatnonzero(moved)[:, None, None]
+    for order, cols, _ in joints_by_order(joints):                            # cols: (k, 3)
+        covered[cols.ravel()] = True
+        xm = x[moved][:, cols]                                                 # (m, k, 3)
+        q = euler_to_quaternion(xm, order)                                     # (m, k, 4)
+        qr = np.broadcast_to(euler_to_quaternion(rest[cols], order), q.shape)
+        e = quaternion_to_euler(slerp(q, qr, w[moved][:, None]), order)
+        out[rows, cols[None]] = nearest_euler(e, xm)
     lin = ~covered
     if lin.any():
         out[:, lin] = x[:, lin] + w[:, None] * (rest[lin] - x[:, lin])

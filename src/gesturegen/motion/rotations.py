@@ -76,6 +76,19 @@ def axis_rotation(angle_deg: np.ndarray, axis: str) -> np.ndarray:
     return out
 
 
+def joints_by_order(joints) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """Joints grouped by Euler order, so that each group converts in one vectorised call.
+
+    ``joints``: per joint, the positions of its three rotation channels and their order, as
+    ``[(indices (3,), "ZYX"), ...]``. Returns ``[(order, columns (k, 3), joint numbers (k,))]``
+    in the order each Euler order first appears.
+    """
+    groups: dict[str, list[int]] = {}
+    for j, (_, order) in enumerate(joints):
+        groups.setdefault(order, []).append(j)
+    return [(order, np.stack([np.asarray(joints[j][0]) for j in js]), np.array(js)) for order, js in groups.items()]
+
+
 def euler_to_matrix(euler_deg: np.ndarray, order: str = "ZYX") -> np.ndarray:
     """Euler angles (degrees, BVH order) to rotation matrices, ``R = R_o0 @ R_o1 @ R_o2``.
 
