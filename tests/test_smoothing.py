@@ -199,6 +199,26 @@ def test_deterministic_and_input_untouched():
     assert a.dtype == np.float64 and a.shape == x.shape
 
 
+@pytest.mark.parametrize("recheck", [True, False])
+def test_batched_runs_give_the_frames_of_one_at_a_time(monkeypatch, recheck):
+    # the loop filters runs of frames ahead and batches their forward kinematics; with runs of
+    # one frame it is the algorithm frame by frame: spikes, re-checks and all, bit for bit
+    from gesturegen.generation import smoothing
+
+    rng = np.random.default_rng(11)
+    x = smooth_arms(300, seed=7)
+    threshold = accel_of(x).max()
+    x[rng.choice(np.arange(5, 295), size=20, replace=False)] += rng.normal(0.0, 12.0, size=(20, 4))
+    batched, spikes_b = smooth_motion(x, planar_wrists, fps=FPS, threshold=threshold, recheck=recheck,
+                                      return_spikes=True)
+    monkeypatch.setattr(smoothing, "RUN_FRAMES", 1)
+    single, spikes_s = smooth_motion(x, planar_wrists, fps=FPS, threshold=threshold, recheck=recheck,
+                                     return_spikes=True)
+    assert spikes_s.sum() >= 10                          # the runs are cut by spikes
+    np.testing.assert_array_equal(batched, single)
+    np.testing.assert_array_equal(spikes_b, spikes_s)
+
+
 def test_short_inputs_are_returned_unchanged():
     x = smooth_arms(2)
     np.testing.assert_array_equal(smooth_motion(x, planar_wrists, fps=FPS, threshold=1.0), x)

@@ -44,9 +44,12 @@ Boundaries: frames 0 and 1 have no acceleration (it needs two previous frames) a
 as they are (in generation they are the seed pose). In the last two frames the filter's
 missing x_{t+1}, x_{t+2} are the last input frame repeated.
 
-The per-frame body is small: the raw frames' wrist positions come from one batched call
-before the loop; inside it, one forward-kinematics call of one frame (the filtered frame,
-whose position the next frames need) or one batched call of the nine candidates of a spike.
+The loop is cheap: the raw frames' wrist positions come from one batched call before it, and
+since most frames are only filtered, the filter runs ahead over up to ``RUN_FRAMES`` frames
+with their wrists in one batched forward-kinematics call; the frames are taken up to the
+first one the algorithm would treat otherwise (a spike, or a re-check), which goes through
+the frame-by-frame body (one batched call of its candidates). The result is the frame-by-frame
+algorithm's, bit for bit (a test runs both).
 """
 
 from __future__ import annotations
@@ -230,6 +233,10 @@ def _check(x: np.ndarray, fps: float, threshold: float) -> np.ndarray:
     return x
 
 
+# frames of filtering computed ahead at once (see smooth_motion's loop)
+RUN_FRAMES = 32
+
+
 def smooth_motion(x: np.ndarray, wrist_fn: WristFn, *, fps: float, threshold: float,
                   recheck: bool = True, return_spikes: bool = False):
     """Smooth generated arm rotations as the paper's section 3.5 does.
@@ -284,7 +291,8 @@ def smooth_motion(x: np.ndarray, wrist_fn: WristFn, *, fps: float, threshold: fl
     back = RECHECK_STEPS[:, None]                                         # (9, 1)
     slow_down = SLOW_DOWN[:, None]                                        # (11, 1)
 
-    for t in range(2, n_frames):
+    def one_frame(t: int) -> None:
+        """Frame t by the algorithm itself, one frame at a time."""
         p_ext = 2.0 * p[t - 1] - p[t - 2]                                 # (W, 3)
         d = p_raw[t] - p_ext
         if (d * d).sum(axis=-1).max() > limit2:
@@ -316,4 +324,33 @@ def smooth_motion(x: np.ndarray, wrist_fn: WristFn, *, fps: float, threshold: fl
                 ok = np.flatnonzero((dc * dc).sum(axis=-1).max(axis=-1) <= limit2)
                 # s = 1 is the raw frame, under the threshold: that is why it was filtered
                 out[t], p[t] = (cand[ok[0]], pc[ok[0]]) if ok.size else (x[t], p_raw[t])
+
+    # Runs of filtered frames, batched: the filter is computed for up to RUN_FRAMES frames ahead
+    # as if none of them were a spike, their wrists in one forward-kinematics call, and the
+    # frames are taken up to the first that the algorithm would not simply filter (a spike, or
+    # one the re-check pulls back); that frame goes through one_frame, and the next run starts
+    # after it. Every taken frame is computed by the same expressions as one_frame's, so the
+    # result is the same, bit for bit; only the forward kinematics is batched.
+    t = 2
+    while t < n_frames:
+        stop = min(n_frames, t + RUN_FRAMES)
+        for u in range(t, stop):
+            out[u] = (w0 * x[u] + w1 * (out[u - 1] + x_ahead[u + 1])
+                      + w2 * (out[u - 2] + x_ahead[u + 2]))
+        pf = np.asarray(wrist_fn(out[t:stop]), dtype=np.float64)          # (k, W, 3)
+        taken = 0
+        for u in range(t, stop):
+            p_ext = 2.0 * p[u - 1] - p[u - 2]
+            d = p_raw[u] - p_ext
+            if (d * d).sum(axis=-1).max() > limit2:
+                break                                                     # a spike
+            df = pf[u - t] - p_ext
+            if recheck and (df * df).sum(axis=-1).max() > limit2:
+                break                                                     # pulled back
+            p[u] = pf[u - t]
+            taken += 1
+        t += taken
+        if t < stop:                                                      # the frame that stopped the run
+            one_frame(t)
+            t += 1
     return (out, spikes) if return_spikes else out
