@@ -2,7 +2,7 @@
 and batched generation of several utterances (the README's speed figures).
 
 1. End to end: a 60 s speech WAV -> :func:`gesturegen.generation.generate` (prosody, labels,
-   30 Gibbs steps per frame, smoothing, full skeleton) -> :func:`write_bvh`, median and
+   the default Gibbs steps per frame, smoothing, full skeleton) -> :func:`write_bvh`, median and
    spread over ``reps``; the real-time factor (speech seconds / compute seconds; goal >= 60x).
    The same run split into its stages (Praat, labels, the generation loop, decoding,
    smoothing, merging into the skeleton, writing) so the time per frame of the loop is known
@@ -14,10 +14,9 @@ and batched generation of several utterances (the README's speed figures).
 3. Batching: 8 utterances (15 s slices of the speech) through
    :func:`gesturegen.generation.generate_many` with ``batch=True`` vs ``batch=False``, both in
    this process (``workers=1``; processes are ``bench_batch.py``'s).
-4. Fewer Gibbs steps: the loop's time per frame at ``gibbs_steps`` 1, 5 and 10 beside 30
-   (one chain, the same labels), what they save for live use. They are not free: the
-   shipped model's motion is calmer with fewer steps (docs/model-selection.md, "Gibbs
-   steps").
+4. Other Gibbs steps: the loop's time per frame at ``gibbs_steps`` 1, 5 and 30 beside the
+   default 10 (one chain, the same labels); docs/model-selection.md, "Gibbs steps", has
+   what they do to the motion.
 
 Model: ``--model DIR``, else the shipped default model, else the result says ``skipped``.
 Speech: ``--wav``, else the first 60 s of ../shared/data/zeggs/067_Speech_2_x_1_0.wav, else
@@ -47,6 +46,7 @@ from bench_model import _blas_only_frame_s, _matvec_gflops  # noqa: E402
 from gesturegen._atomic import atomic_open  # noqa: E402
 from gesturegen.audio.load import load_audio  # noqa: E402
 from gesturegen.audio.prosody import ProsodyConfig, extract_prosody  # noqa: E402
+from gesturegen.defaults import GIBBS_STEPS as DEFAULT_GIBBS_STEPS  # noqa: E402
 from gesturegen.generation import (  # noqa: E402
     generate,
     generate_many,
@@ -64,10 +64,10 @@ REPO = Path(__file__).resolve().parents[1]
 ZEGGS_WAV = REPO.parent / "shared" / "data" / "zeggs" / "067_Speech_2_x_1_0.wav"
 HELLO_WAV = REPO / "examples" / "hello.wav"
 SECONDS = 60.0
-GIBBS_STEPS = 30
+GIBBS_STEPS = DEFAULT_GIBBS_STEPS
 BATCH = 8
 BATCH_SECONDS = 15.0
-FEWER_STEPS = (1, 5, 10)
+OTHER_STEPS = (1, 5, 30)
 REALTIME_GOAL = 60.0
 
 
@@ -209,11 +209,11 @@ def run(*, model: str | Path | None = None, wav: str | Path | None = None, secon
                          "speedup": statistics.median(seq) / statistics.median(bat),
                          "realtime_factor_batched": batch * BATCH_SECONDS / statistics.median(bat)}
 
-    # 4. the loop at fewer Gibbs steps (same labels, one chain)
+    # 4. the loop at other Gibbs steps (same labels, one chain)
     labels = speech_labels(gm, samples, sr=sr, rng=np.random.default_rng(0))
     seed_z = seed_frames(gm)
     steps = {}
-    for k in FEWER_STEPS:
+    for k in OTHER_STEPS:
         times = []
         for r in range(reps):
             t0 = time.perf_counter()
@@ -251,7 +251,7 @@ def format_result(r: dict) -> str:
         f"  {b['utterances']} x {b['seconds_each']:g} s: one after the other {b['sequential']['median_s']:.2f} s, "
         f"batched {b['batched']['median_s']:.2f} s -> {b['speedup']:.2f}x faster "
         f"({b['realtime_factor_batched']:.0f}x real time)",
-        "  the loop at fewer Gibbs steps: " + ", ".join(
+        "  the loop at each number of Gibbs steps: " + ", ".join(
             f"{k} step{'s' if int(k) != 1 else ''} {v['ms_per_frame']:.3f} ms/frame "
             f"({v['loop_realtime_factor']:.0f}x real time)"
             for k, v in sorted(r["gibbs_steps_sweep"].items(), key=lambda kv: int(kv[0]))),

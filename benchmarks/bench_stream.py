@@ -26,6 +26,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_generate import SECONDS, default_model_dir, emit, speech_samples  # noqa: E402
 
+from gesturegen.defaults import GIBBS_STEPS  # noqa: E402
 from gesturegen.generation import GestureStream, seed_frames  # noqa: E402
 from gesturegen.models import GestureModel  # noqa: E402
 from gesturegen.models.chains import run_chains  # noqa: E402
@@ -59,7 +60,7 @@ def run(*, model: str | Path | None = None, wav: str | Path | None = None, secon
     # the stream's, all frames in one call
     labels = np.random.default_rng(0).random((1, frames, gm.n_labels))
     t0 = time.perf_counter()
-    run_chains(gm.stack, seed_frames(gm)[None], labels, gibbs_steps=30, rngs=[np.random.default_rng(0)],
+    run_chains(gm.stack, seed_frames(gm)[None], labels, gibbs_steps=GIBBS_STEPS, rngs=[np.random.default_rng(0)],
                dtype=np.dtype("float32"), init_noise=0.01, mean_field_last=False)
     loop_ms = (time.perf_counter() - t0) / frames * 1e3
     compute_ms = (ms.sum() + close_s * 1e3) / frames

@@ -36,8 +36,11 @@ class StreamedModel:
     def __getattr__(self, name):
         return getattr(self._model, name)
 
-    def generate(self, audio, *, sr, seed=None, gibbs_steps=30, smooth=True, correlation="random", style=None):
+    def generate(self, audio, *, sr, seed=None, gibbs_steps=None, smooth=True, correlation="random", style=None):
+        from gesturegen.defaults import GIBBS_STEPS
         from gesturegen.generation import stream_motion
+
+        gibbs_steps = GIBBS_STEPS if gibbs_steps is None else gibbs_steps
 
         return stream_motion(self._model, audio, sr=sr, piece_s=self._piece_s, seed=seed,
                              gibbs_steps=gibbs_steps, smooth=smooth, correlation=correlation, style=style)

@@ -20,7 +20,7 @@ def test_bench_generate_runs_on_the_shipped_model():
     out = bench.run(wav=HELLO, seconds=3.0, reps=1, batch=2)
     assert out["n_frames"] == round(3.0 * out["fps"])
     sweep = out["gibbs_steps_sweep"]
-    assert sorted(int(k) for k in sweep) == sorted((*bench.FEWER_STEPS, bench.GIBBS_STEPS))
+    assert sorted(int(k) for k in sweep) == sorted((*bench.OTHER_STEPS, bench.GIBBS_STEPS))
     flops = [sweep[str(k)]["mflop_per_frame"] for k in sorted(int(k) for k in sweep)]
     assert all(a < b for a, b in zip(flops, flops[1:]))          # more steps, more work
     for v in sweep.values():

@@ -1,4 +1,4 @@
-"""Where the shipped default model lives.
+"""Where the shipped default model lives, and the generation defaults every entry point shares.
 
 The default model is trained by ``scripts/train_default_model.py`` from one ZEGGS take
 (speech + motion; training split: frames 0–1464, the last 20 s are held out) and stored
@@ -13,6 +13,11 @@ from pathlib import Path
 from .errors import ModelError
 
 DEFAULT_MODEL_DIR = Path(__file__).resolve().parent / "assets" / "default_model"
+
+# Top-layer Gibbs steps per generated frame (docs/design "Generation"): on the validation
+# material 5, 10, 15, 20 and 30 steps gave the same synchrony and speed distribution within
+# the spread of generation seeds, and 10 costs about a third of 30.
+GIBBS_STEPS = 10
 
 
 def default_model_path() -> Path:

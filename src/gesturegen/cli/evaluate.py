@@ -8,6 +8,7 @@ import re
 import sys
 from pathlib import Path
 
+from ..defaults import GIBBS_STEPS
 from ..errors import ConfigError, ModelError
 
 
@@ -59,7 +60,8 @@ def register(sub) -> None:
     p.add_argument("--clips", type=int, default=40, metavar="N", help="random held-out clips (default 40)")
     p.add_argument("--clip-s", default="2..7", metavar="A..B", help="clip length range in seconds (default 2..7)")
     p.add_argument("--seed", type=int, default=0, help="seed of clips, generation and bootstrap (default 0)")
-    p.add_argument("--gibbs-steps", type=int, default=30, metavar="K", help="Gibbs steps per frame (default 30)")
+    p.add_argument("--gibbs-steps", type=int, default=GIBBS_STEPS, metavar="K",
+                   help="Gibbs steps per frame (default %(default)s)")
     p.add_argument("--correlation", type=_correlation, default="sample", metavar="X",
                    help="correlation labels of generation: 'sample' (drawn from training stretches whose "
                         "prosody matches; default), 'random' (drawn uniformly, the paper's choice) or a "

@@ -7,6 +7,7 @@ import os
 import sys
 from pathlib import Path
 
+from ..defaults import GIBBS_STEPS
 from ..errors import ConfigError
 
 
@@ -74,7 +75,8 @@ def register(sub) -> None:
                         "lists them); default: the model's default style")
     p.add_argument("--initial-pose", metavar="POSE.bvh",
                    help="seed pose (first frames of a BVH of the training skeleton)")
-    p.add_argument("--gibbs-steps", type=int, default=30, help="top-layer Gibbs steps per frame (default 30)")
+    p.add_argument("--gibbs-steps", type=int, default=GIBBS_STEPS,
+                   help="top-layer Gibbs steps per frame (default %(default)s)")
     p.add_argument("--fps", type=float, default=None, metavar="F",
                    help="frame rate of the BVH and video (default: that of the motion the model learned "
                         "from; a 15 fps model's frames are interpolated to it)")

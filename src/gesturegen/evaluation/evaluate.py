@@ -40,6 +40,7 @@ import numpy as np
 from tqdm import tqdm
 
 from .._atomic import check_output_dir
+from ..defaults import GIBBS_STEPS
 from ..errors import ConfigError, CorpusError
 from ..models.model import GestureModel
 from . import baselines as B
@@ -92,7 +93,7 @@ def _check_correlation(correlation):
 
 
 def evaluate(corpus, model=None, *, n_clips: int = N_CLIPS, clip_s: tuple[float, float] = CLIP_S,
-             seed: int = 0, out_dir=None, gibbs_steps: int = 30, n_boot: int = S.N_BOOT,
+             seed: int = 0, out_dir=None, gibbs_steps: int = GIBBS_STEPS, n_boot: int = S.N_BOOT,
              progress: bool = True, model_label: str | None = None, correlation="sample",
              compare: dict | None = None) -> dict:
     """Evaluate a model (or only the baselines, with ``model=None``) on the held-out speech.

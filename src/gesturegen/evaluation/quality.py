@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..defaults import GIBBS_STEPS
 from ..generation.generate import at_frame_rate, generator_for
 from ..generation.smoothing import wrist_acceleration
 from ..models.crbm import history_windows
@@ -36,7 +37,7 @@ def _row(res: dict) -> dict:
             "hellinger_speed": res["hellinger_speed"]}
 
 
-def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = 30, smooth: bool = True,
+def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_STEPS, smooth: bool = True,
                     correlation="sample", stretches: list[dict] | None = None) -> dict:
     """Measure ``model`` on ``corpus``'s held-out speech for each seed, per held-out take.
 
@@ -183,7 +184,8 @@ def training_reference(corpus) -> dict:
     return {"speech": speech, "styles": styles, "real_positions": real, "edges": edges}
 
 
-def training_check(corpus, model, *, seed: int = 0, gibbs_steps: int = 30, reference: dict | None = None) -> dict:
+def training_check(corpus, model, *, seed: int = 0, gibbs_steps: int = GIBBS_STEPS,
+                   reference: dict | None = None) -> dict:
     """How human the model's motion is on its own training speech (no held-out data needed).
 
     For every training segment of a take with speech: generate for that segment's speech,

@@ -16,6 +16,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..defaults import GIBBS_STEPS
 from ..errors import ConfigError
 from ..models.config import TrainConfig
 from ..models.model import GestureModel
@@ -29,7 +30,7 @@ CHECK_SEED_STRIDE = 1000      # check j generates training segment k with seed 1
 
 
 def train_restarts(corpus, config: TrainConfig | None = None, *, seeds: Sequence[int], progress: bool = True,
-                   gibbs_steps: int = 30, check_seeds: int = CHECK_SEEDS) -> GestureModel:
+                   gibbs_steps: int = GIBBS_STEPS, check_seeds: int = CHECK_SEEDS) -> GestureModel:
     """Train once per seed and return the model with the smallest training-speech Hellinger distance.
 
     The distance of a run is the mean of :func:`training_check` over ``check_seeds``

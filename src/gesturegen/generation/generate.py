@@ -36,6 +36,7 @@ from scipy.interpolate import CubicSpline
 from ..audio.prosody import Prosody, ProsodyConfig, extract_prosody
 from ..data.channels import rotation_channel_index, unwrap_degrees
 from ..data.resample import resample_motion
+from ..defaults import GIBBS_STEPS
 from ..errors import ConfigError, GestureGenError, ModelError
 from ..motion.bvh import read_bvh
 from ..motion.types import Motion
@@ -344,7 +345,7 @@ def check_gibbs_steps(gibbs_steps) -> int:
 
 
 def generate(model, audio, *, sr: int | None = None, seed=None, correlation="sample",
-             initial_pose=None, gibbs_steps: int = 30, smooth: bool | str = True,
+             initial_pose=None, gibbs_steps: int = GIBBS_STEPS, smooth: bool | str = True,
              style: str | None = None, retime: bool = True, rest: bool | None = None,
              fps: float | None = None) -> Motion:
     """Generate arm gestures for speech.
@@ -363,7 +364,7 @@ def generate(model, audio, *, sr: int | None = None, seed=None, correlation="sam
     initial_pose : str or os.PathLike or Motion, optional
         Seed pose (first ``model.order`` frames); the neutral pose when None.
     gibbs_steps : int
-        Top-layer Gibbs steps per frame (docs/design default 30).
+        Top-layer Gibbs steps per frame (default :data:`gesturegen.defaults.GIBBS_STEPS`).
     smooth : bool or "paper"
         True: the paper's section 3.5 smoothing with our re-check of filtered frames, so that
         no frame ends above the acceleration threshold except at the while-loop's limit;
@@ -417,7 +418,7 @@ def generator_for(model) -> Callable[..., Motion]:
 
 
 def generate_batch(model, audios: Sequence, *, sr: int | None = None, seeds: Sequence, pose: np.ndarray,
-                   correlation="sample", gibbs_steps: int = 30, smooth: bool | str = True,
+                   correlation="sample", gibbs_steps: int = GIBBS_STEPS, smooth: bool | str = True,
                    style: str | None = None, pauses: Pauses | None = None,
                    fps: float | None = None) -> list[Motion | GestureGenError]:
     """Generate for one batch of utterances, their chains advancing together.
@@ -465,7 +466,7 @@ def _batch_task(model, batch: list, options: dict) -> list:
 
 
 def generate_many(model, audios: Sequence, *, sr: int | None = None, seeds: Sequence | None = None,
-                  correlation="sample", initial_pose=None, gibbs_steps: int = 30,
+                  correlation="sample", initial_pose=None, gibbs_steps: int = GIBBS_STEPS,
                   smooth: bool | str = True, batch: bool = True, style: str | None = None,
                   batch_size: int = BATCH_SIZE, workers: int | None = None,
                   retime: bool = True, rest: bool | None = None, fps: float | None = None) -> list[Motion]:

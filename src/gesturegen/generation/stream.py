@@ -45,6 +45,7 @@ from ..audio.prosody import (
     normalise_prosody,
     praat_tracks,
 )
+from ..defaults import GIBBS_STEPS
 from ..errors import AudioError, ConfigError, GestureGenError, ModelError
 from ..models.chains import ChainParams, run_chains
 from ..motion.types import Motion
@@ -106,7 +107,7 @@ class GestureStream:
     """
 
     def __init__(self, model, *, sr: int, seed=None, correlation="random", initial_pose=None,
-                 gibbs_steps: int = 30, smooth: bool | str = True, block_frames: int | None = None,
+                 gibbs_steps: int = GIBBS_STEPS, smooth: bool | str = True, block_frames: int | None = None,
                  context_s: float = 0.25, margin_s: float = 0.05, style: str | None = None,
                  retime: bool = True, rest: bool | None = None):
         if isinstance(sr, bool) or not isinstance(sr, (int, np.integer)) or sr <= 0:

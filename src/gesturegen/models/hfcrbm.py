@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..defaults import GIBBS_STEPS
 from .chains import run_chains, seed_state
 from .crbm import CRBM, history_windows
 from .fcrbm import FCRBM
@@ -92,7 +93,7 @@ class HFCRBM:
         v_top = self.fcrbm.predict(h.reshape(N, -1), np.asarray(labels, dtype=self.fcrbm.dtype), steps=steps, rng=rng)
         return self.crbm.visible_mean(v_top, past_b.reshape(N, -1))
 
-    def generate(self, seed: np.ndarray, labels: np.ndarray, *, gibbs_steps: int = 30,
+    def generate(self, seed: np.ndarray, labels: np.ndarray, *, gibbs_steps: int = GIBBS_STEPS,
                  rng=None, dtype="float32", init_noise: float = 0.01,
                  mean_field_last: bool = False) -> np.ndarray:
         """Generate normalised arm frames for a label sequence, frame by frame.
