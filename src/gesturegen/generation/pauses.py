@@ -247,7 +247,7 @@ class RetimeConfig:
         ... and one ``ramp_db`` above that is fully speech (the rate ramps in between).
     """
 
-    slow: float = 0.4
+    slow: float = 0.3
     fast: float = 1.6
     catch_per_s: float = 4.0
     below_db: float = 20.0
