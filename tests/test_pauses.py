@@ -7,7 +7,7 @@ import pytest
 
 from gesturegen import ConfigError
 from gesturegen.audio.prosody import SpeechReference
-from gesturegen.generation.pauses import RestConfig, blend_to_rest, rest_weight, speech_activity
+from gesturegen.generation.pauses import RestConfig, blend_to_rest, leave_rest_by, rest_weight, speech_activity
 from gesturegen.motion.rotations import euler_to_quaternion
 
 FPS = 30.0
@@ -119,3 +119,27 @@ def test_channels_outside_joints_blend_linearly():
 def test_bad_settings(kwargs):
     with pytest.raises(ConfigError, match="rest"):
         RestConfig(**kwargs)
+
+
+def test_a_live_weight_leaves_rest_no_faster_than_the_offline_ramp():
+    cfg = RestConfig()
+    step = 1.5 / (cfg.lead_s * FPS)
+    # offline weights fall at most that fast, so the limit leaves them as they are
+    rng = np.random.default_rng(5)
+    active = np.repeat(rng.random(30) < 0.5, 20)
+    offline = rest_weight(active, fps=FPS, config=cfg)
+    assert np.diff(offline).min() >= -step - 1e-12
+    prev, limited = 1.0, []
+    for w in offline:
+        prev = leave_rest_by(w, prev, fps=FPS, config=cfg)
+        limited.append(prev)
+    np.testing.assert_array_equal(limited, offline)
+    # a stream that sees the words only 0.2 s ahead would jump from rest: the limit ramps it
+    late = np.concatenate([np.ones(10), [0.5, 0.2, 0.0, 0.0], np.zeros(20)])
+    prev, out = 1.0, []
+    for w in late:
+        prev = leave_rest_by(w, prev, fps=FPS, config=cfg)
+        out.append(prev)
+    out = np.array(out)
+    assert np.diff(out).min() >= -step - 1e-12 and out[-1] == 0.0
+    assert np.all(out >= late)                          # never closer to the motion than asked

@@ -48,7 +48,7 @@ from ..motion.rotations import euler_to_quaternion, joints_by_order, nearest_eul
 # samples, floored at 0 dB by the prosody extraction.
 SILENT_DB = 0.0
 
-__all__ = ["RestConfig", "RetimeConfig", "speech_activity", "speech_level", "rest_weight",
+__all__ = ["RestConfig", "RetimeConfig", "speech_activity", "speech_level", "rest_weight", "leave_rest_by",
            "blend_to_rest", "retime", "play_positions", "Retimer"]
 
 
@@ -181,6 +181,21 @@ def rest_weight(active, *, fps: float, config: RestConfig | None = None,
         first = _smoothstep(1.0 - t / config.blend_in_s)
         w = np.maximum(w, first)
     return w
+
+
+def leave_rest_by(weight: float, previous: float, *, fps: float, config: RestConfig | None = None) -> float:
+    """A live frame's rest weight, leaving rest no faster than the offline ramp does.
+
+    Offline, the arms leave rest over ``lead_s`` before speech resumes. A stream hears the
+    speech only up to its label window ahead, so its weight would fall at once from 1 to
+    where that ramp already is when the words come into view: a jump of the arms. Limiting the
+    fall to the ramp's steepest slope (a smoothstep over ``lead_s``: 1.5 / ``lead_s`` per
+    second) makes the arms leave later but smoothly; a weight that falls no faster than that,
+    as every offline one does, is unchanged.
+    """
+    config = RestConfig() if config is None else config
+    step = 1.5 / (config.lead_s * float(fps))
+    return max(float(weight), float(previous) - step)
 
 
 def blend_to_rest(arms_deg: np.ndarray, rest_deg: np.ndarray, weight: np.ndarray, *,

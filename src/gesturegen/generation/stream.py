@@ -57,7 +57,7 @@ from .generate import (
     correlation_track,
     seed_frames,
 )
-from .pauses import Retimer, blend_to_rest, rest_weight, speech_activity
+from .pauses import Retimer, blend_to_rest, leave_rest_by, rest_weight, speech_activity
 from .smoothing import smooth_motion, wrist_position_fn
 
 __all__ = ["GestureStream", "stream_motion"]
@@ -86,8 +86,8 @@ class GestureStream:
     initial_pose, gibbs_steps, smooth, retime, rest
         As for :func:`gesturegen.generation.generate`. The retiming runs frame by frame as
         offline; the rest weight of a frame sees the speech up to the label window's edge
-        ahead of it, so the arms leave rest later than offline when speech resumes (by up to
-        ``RestConfig.lead_s`` minus that window).
+        ahead of it, so the arms leave rest later than offline when speech resumes, no faster
+        than the offline ramp (:func:`~gesturegen.generation.pauses.leave_rest_by`).
     style : str, optional
         One of ``model.styles`` (default ``model.default_style``), as for
         :func:`gesturegen.generation.generate`: it gates the top layer, and the correlation
@@ -159,6 +159,7 @@ class GestureStream:
         self._decoded = np.empty((0, len(model.channel_names)))   # the model's motion, from _decoded_start
         self._decoded_start = 0
         self._n_paused = 0                             # frames through the pause stage
+        self._rest_w = 1.0 if self._pauses.start_at_rest else 0.0    # the last frame's rest weight
         tracks = {"pitch": self._pitch, "intensity": self._intensity}
         self._tracks = [tracks[t] for t in self._layout.tracks]      # in the label layout's order
         self._n_labels = 0                             # frames whose chain step has run
@@ -349,6 +350,7 @@ class GestureStream:
                                          config=cfg_r, reference=SpeechReference(0.0, self._level_db[t]))
                 w = rest_weight(active, fps=self.fps, config=cfg_r,
                                 start_at_rest=start == 0 and p.start_at_rest)[t - start]
+                w = self._rest_w = leave_rest_by(w, self._rest_w, fps=self.fps, config=cfg_r)
                 frame = blend_to_rest(frame[None], space.rest_arms, np.array([w]), joints=space.joint_rotations)[0]
             out[j] = frame
             self._n_paused += 1
