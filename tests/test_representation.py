@@ -64,6 +64,25 @@ def test_continuous_euler_undoes_wraps_and_flips():
     np.testing.assert_allclose(euler_to_matrix(c, "ZYX"), euler_to_matrix(e, "ZYX"), atol=1e-12)
 
 
+@pytest.mark.parametrize("seed", range(6))
+def test_continuous_euler_is_nearest_euler_frame_by_frame(seed):
+    # the frames are computed at once from a guess and checked; the result must be exactly the
+    # frame-by-frame rule, through fast turns, whole-turn offsets and near-gimbal frames
+    from gesturegen.motion.rotations import exp_map_to_euler, nearest_euler
+
+    rng = np.random.default_rng(seed)
+    w = np.cumsum(rng.standard_normal((300, 4, 3)) * (0.3 if seed % 2 else 0.03), axis=0)
+    e = exp_map_to_euler(w, "ZXY") + 360.0 * rng.integers(-1, 2, (300, 4, 3))
+    if seed >= 4:
+        e[100:140, :, 1] = 90.0 + rng.normal(0.0, 0.3, (40, 4))
+    ref = e[0] + rng.normal(0.0, 40.0, (4, 3))
+    expected = np.empty_like(e)
+    prev = ref
+    for t in range(e.shape[0]):
+        prev = expected[t] = nearest_euler(e[t], prev)
+    np.testing.assert_array_equal(continuous_euler(e, reference_deg=ref), expected)
+
+
 def test_continuous_exp_map_avoids_the_flip_at_180_degrees():
     angles = np.radians(np.linspace(170, 190, 21))
     axis = np.array([0.0, 0.0, 1.0])

@@ -43,7 +43,11 @@ def continuous_euler(euler_deg: np.ndarray, *, reference_deg: np.ndarray | None 
     """Make Euler triples continuous over time (axis 0), keeping every rotation.
 
     Frame t takes, of its two triples shifted by whole turns, the one nearest frame t-1's
-    choice (frame 0: nearest ``reference_deg``, or itself).
+    choice (frame 0: nearest ``reference_deg``, or itself): :func:`nearest_euler`, frame by
+    frame. The frames are computed at once from a guess of those choices (which triple, how
+    many turns), and the guess is checked by running :func:`nearest_euler` on every frame
+    against the one before; from the first frame where it differs (a near tie) the frames are
+    taken one by one. So the result is the frame-by-frame one, bit for bit.
 
     Parameters
     ----------
@@ -56,10 +60,46 @@ def continuous_euler(euler_deg: np.ndarray, *, reference_deg: np.ndarray | None 
     """
     e = np.asarray(euler_deg, dtype=np.float64)
     out = np.empty_like(e)
-    prev = e[0] if reference_deg is None else np.asarray(reference_deg, dtype=np.float64)
-    for t in range(e.shape[0]):
-        prev = nearest_euler(e[t], prev)
-        out[t] = prev
+    if e.shape[0] == 0:
+        return out
+    ref = e[0] if reference_deg is None else np.asarray(reference_deg, dtype=np.float64)
+    out[0] = nearest_euler(e[0], ref)
+    t = 1
+    while t < e.shape[0]:
+        guess = _guess_continuous(e[t - 1:], out[t - 1])           # frames t-1 ... from out[t-1]
+        ok = np.all(nearest_euler(e[t:], guess[:-1]) == guess[1:], axis=tuple(range(1, e.ndim)))
+        bad = np.flatnonzero(~ok)
+        stop = e.shape[0] if bad.size == 0 else t + int(bad[0])
+        out[t:stop] = guess[1:1 + stop - t]
+        if stop < e.shape[0]:                                       # the guess failed here
+            out[stop] = nearest_euler(e[stop], out[stop - 1])
+        t = stop + 1
+    return out
+
+
+def _guess_continuous(e: np.ndarray, first: np.ndarray) -> np.ndarray:
+    """Frames continuing ``first`` (the choice for ``e[0]``) through ``e[1:]``: which of the two
+    triples and how many whole turns, decided on the frame-to-frame changes at once."""
+    alt = e + np.array([180.0, 0.0, 180.0])
+    alt[..., 1] = 180.0 - e[..., 1]
+
+    def wrapped2(a, b):                                             # squared distance, turns ignored
+        d = a - b
+        d = d - 360.0 * np.round(d / 360.0)
+        return np.sum(d * d, axis=-1)
+
+    # does frame t switch triple relative to frame t-1? (the two triples are symmetric in
+    # distance, so the switch does not depend on which one frame t-1 took)
+    switch = wrapped2(alt[1:], e[:-1]) < wrapped2(e[1:], e[:-1])
+    d0 = wrapped2(first, alt[0]) < wrapped2(first, e[0])            # does frame 0's choice use alt
+    use_alt = np.concatenate([d0[None], switch]).astype(np.int64)
+    use_alt = np.cumsum(use_alt, axis=0) % 2 == 1
+    choice = np.where(use_alt[..., None], alt, e)
+    # whole turns: frame 0 as chosen; after it each frame within 180 degrees of the one before
+    step = np.round((choice[:-1] - choice[1:]) / 360.0)
+    turns = np.concatenate([np.round((first - choice[0]) / 360.0)[None], step])
+    out = choice + 360.0 * np.cumsum(turns, axis=0)
+    out[0] = first
     return out
 
 

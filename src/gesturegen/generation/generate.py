@@ -51,7 +51,7 @@ from .pauses import (
     speech_level,
 )
 from .pool import BATCH_SIZE, audio_seconds, map_batches, plan_batches
-from .smoothing import smooth_motion, wrist_position_fn
+from .smoothing import arm_space_wrist_fn, smooth_motion
 
 # Sampled correlation parameters are drawn as contiguous stretches of the training frames'
 # values, so they keep the smoothness real ones have (each is a ±1/6 s windowed Pearson r);
@@ -316,10 +316,16 @@ def at_frame_rate(motion: Motion, fps: float) -> Motion:
     values = np.asarray(motion.values, dtype=np.float64)
     if values.shape[0] < 2:
         return motion.with_values(np.repeat(values[:1], n, axis=0), frame_time=1.0 / fps)
-    cont = unwrap_degrees(values, columns=rotation_channel_index(motion.skeleton))
-    t_src = np.arange(values.shape[0]) / motion.fps
-    t = np.minimum(np.arange(n) / fps, t_src[-1])
-    out = CubicSpline(t_src, cont, axis=0, bc_type="natural")(t)
+    # only the channels that move are interpolated (generated motion moves the arms alone);
+    # the spline of a constant is that constant
+    moving = np.flatnonzero((values != values[:1]).any(axis=0))
+    out = np.repeat(values[:1], n, axis=0)
+    if moving.size:
+        rot = np.isin(moving, rotation_channel_index(motion.skeleton))
+        cont = unwrap_degrees(values[:, moving], columns=np.flatnonzero(rot))
+        t_src = np.arange(values.shape[0]) / motion.fps
+        t = np.minimum(np.arange(n) / fps, t_src[-1])
+        out[:, moving] = CubicSpline(t_src, cont, axis=0, bc_type="natural")(t)
     return motion.with_values(out, frame_time=1.0 / fps)
 
 
@@ -329,7 +335,7 @@ def _finish(model, z: np.ndarray, *, smooth: bool | str, prosody: Prosody, pause
     arms = space.decode(space.denormalise(z))                 # the first frame nearest the neutral pose
     arms = apply_pauses(model, arms, prosody, pauses)
     if smooth and arms.shape[0] >= 3:
-        wrist_fn = wrist_position_fn(space.skeleton, space.channel_index, space.neutral_pose, space.wrist_joints)
+        wrist_fn = arm_space_wrist_fn(space)
         arms = smooth_motion(arms, wrist_fn, fps=model.fps, threshold=space.max_wrist_accel,
                              recheck=smooth != "paper")
     motion = Motion(space.skeleton, space.merge(arms), 1.0 / model.fps)

@@ -54,6 +54,7 @@ algorithm's, bit for bit (a test runs both).
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -64,7 +65,7 @@ from ..motion.rotations import euler_to_matrix
 from ..motion.trajectory import backward_acceleration
 from ..motion.types import Skeleton
 
-__all__ = ["smooth_motion", "wrist_acceleration", "wrist_position_fn",
+__all__ = ["smooth_motion", "wrist_acceleration", "wrist_position_fn", "arm_space_wrist_fn",
            "FILTER_WEIGHTS", "SPIKE_RATIOS", "RECHECK_STEPS", "SLOW_DOWN"]
 
 # Paper, section 3.5: weights of x_t, (x'_{t-1}, x_{t+1}), (x'_{t-2}, x_{t+2}).
@@ -97,6 +98,19 @@ def wrist_acceleration(wrist_positions: np.ndarray, *, fps: float) -> np.ndarray
     """
     acc = backward_acceleration(wrist_positions, fps=fps)
     return acc if acc.ndim == 1 else acc.max(axis=-1)
+
+
+_SPACE_WRIST_FNS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def arm_space_wrist_fn(space) -> WristFn:
+    """:func:`wrist_position_fn` of an :class:`~gesturegen.data.armspace.ArmSpace`, made once per
+    arm space (a model generating many files, or many streams, builds it once)."""
+    fn = _SPACE_WRIST_FNS.get(space)
+    if fn is None:
+        fn = _SPACE_WRIST_FNS[space] = wrist_position_fn(space.skeleton, space.channel_index,
+                                                         space.neutral_pose, space.wrist_joints)
+    return fn
 
 
 def wrist_position_fn(skeleton: Skeleton, channel_index: Sequence[int] | np.ndarray,

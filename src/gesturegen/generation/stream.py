@@ -58,7 +58,7 @@ from .generate import (
     seed_frames,
 )
 from .pauses import Retimer, blend_to_rest, leave_rest_by, rest_weight, speech_activity
-from .smoothing import smooth_motion, wrist_position_fn
+from .smoothing import arm_space_wrist_fn, smooth_motion
 
 __all__ = ["GestureStream", "stream_motion"]
 
@@ -143,8 +143,7 @@ class GestureStream:
         self._corr_values = np.empty((0, len(self._layout.correlation_names)))   # the current stretch
         self._seed_z = seed_frames(model, initial_pose)[None]   # (1, S, C)
         space = model.arm_space
-        self._wrist_fn = wrist_position_fn(space.skeleton, space.channel_index, space.neutral_pose,
-                                           space.wrist_joints)
+        self._wrist_fn = arm_space_wrist_fn(space)
         self._last_decoded = space.neutral_arms.astype(np.float64)   # as generate()
         # what has arrived and what has been made of it
         self._audio = np.empty(0, dtype=np.float64)   # samples from _audio_start on
