@@ -34,6 +34,7 @@ import numpy as np
 from ..errors import ConfigError, GestureGenError
 from ..generation import GestureStream
 from ..models import GestureModel
+from .memory import Trimmer
 from .protocol import SAMPLE_FORMATS
 
 log = logging.getLogger("gesturegen.serve")
@@ -161,6 +162,7 @@ def _worker_main(conn, model_dirs: dict[str, str]) -> None:
 
     threadpool_limits(1)                              # one core per worker; the matrices are small
     table = StreamTable(load_models(model_dirs))
+    trim = Trimmer()
     conn.send(("ready", os.getpid(), time.process_time()))
     while True:
         try:
@@ -173,6 +175,8 @@ def _worker_main(conn, model_dirs: dict[str, str]) -> None:
         reply = table.call(op, key, arg)
         if op != "discard":
             conn.send((seq, reply, time.process_time()))
+        if op in ("finish", "discard"):            # a stream is gone: give its memory back now and then
+            trim.maybe()
 
 
 class _Worker:

@@ -45,6 +45,7 @@ from ..defaults import default_model_path
 from ..errors import ConfigError
 from ..generation import GestureStream
 from .hosts import ProcessHost, StreamFailure, ThreadHost, load_models
+from .memory import Trimmer
 from .protocol import (
     CLOSE_IDLE,
     CLOSE_INTERNAL,
@@ -221,8 +222,10 @@ class GestureServer:
         catches up with the others instead of letting every stream fall behind. A client that
         sends faster than real time (a file) is neither counted nor shed: its audio waits by its
         choice, and the queue limit paces it."""
+        trim = Trimmer()
         while True:
             await asyncio.sleep(SHED_GAP_S)
+            trim.maybe()                                # freed buffers back to the system (serve.memory)
             now = time.perf_counter()
             live = [c for c in self._open.values() if c.hello is not None and not c.ahead(now)]
             lag, last = max((c.lag_s(now) for c in live), default=0.0), self._last_lag
