@@ -1,8 +1,8 @@
 """Where the shipped default model lives, and the generation defaults every entry point shares.
 
-The default model is trained by ``scripts/train_default_model.py`` from one ZEGGS take
-(speech + motion; training split: frames 0–1464, the last 20 s are held out) and stored
-inside the package, so ``gesturegen generate speech.wav`` works with no training data. It
+The default model is trained by ``scripts/train_default_model.py`` from six takes of one
+ZEGGS speaker (two with speech, their last 20 s held out; the README's model card lists them)
+and stored inside the package, so ``gesturegen generate speech.wav`` works with no training data. It
 inherits the data's licence: CC BY-NC-ND 4.0, non-commercial use only (``LICENSE-MODEL``).
 """
 
