@@ -5,15 +5,15 @@ from __future__ import annotations
 import ctypes.util
 import sys
 
+import pytest
+
 from gesturegen.serve import memory
 
 
-def test_release_free_memory_runs_on_glibc_and_is_a_no_op_elsewhere():
-    done = memory.release_free_memory()
-    if sys.platform.startswith("linux") and ctypes.util.find_library("c"):
-        assert done is True
-    else:
-        assert done in (True, False)
+def test_release_free_memory_runs_on_glibc():
+    if not (sys.platform.startswith("linux") and ctypes.util.find_library("c")):
+        pytest.skip("malloc_trim is glibc's")
+    assert memory.release_free_memory() is True
 
 
 def test_trimmer_trims_once_per_period(monkeypatch):

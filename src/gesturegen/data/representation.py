@@ -30,6 +30,7 @@ from ..motion.rotations import (
     exp_map_to_euler,
     joints_by_order,
     nearest_euler,
+    other_euler,
     quaternion_to_exp_map,
 )
 from ..motion.types import Skeleton
@@ -80,8 +81,7 @@ def continuous_euler(euler_deg: np.ndarray, *, reference_deg: np.ndarray | None 
 def _guess_continuous(e: np.ndarray, first: np.ndarray) -> np.ndarray:
     """Frames continuing ``first`` (the choice for ``e[0]``) through ``e[1:]``: which of the two
     triples and how many whole turns, decided on the frame-to-frame changes at once."""
-    alt = e + np.array([180.0, 0.0, 180.0])
-    alt[..., 1] = 180.0 - e[..., 1]
+    alt = other_euler(e)
 
     def wrapped2(a, b):                                             # squared distance, turns ignored
         d = a - b

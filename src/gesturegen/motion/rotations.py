@@ -305,6 +305,14 @@ def exp_map_to_euler(expmap: np.ndarray, order: str = "ZYX") -> np.ndarray:
     return matrix_to_euler(exp_map_to_matrix(expmap), order)
 
 
+def other_euler(euler_deg: np.ndarray) -> np.ndarray:
+    """The other Tait-Bryan triple of the same rotations: ``(a + 180, 180 - b, c + 180)``, degrees."""
+    e = np.asarray(euler_deg, dtype=np.float64)
+    alt = e + np.array([180.0, 0.0, 180.0])
+    alt[..., 1] = 180.0 - e[..., 1]
+    return alt
+
+
 def nearest_euler(euler_deg: np.ndarray, reference_deg: np.ndarray) -> np.ndarray:
     """Of the two Euler triples of each rotation, the one closest to ``reference_deg``.
 
@@ -318,8 +326,7 @@ def nearest_euler(euler_deg: np.ndarray, reference_deg: np.ndarray) -> np.ndarra
     """
     e = np.asarray(euler_deg, dtype=np.float64)
     ref = np.asarray(reference_deg, dtype=np.float64)
-    alt = e + np.array([180.0, 0.0, 180.0])
-    alt[..., 1] = 180.0 - e[..., 1]
+    alt = other_euler(e)
 
     def near(x):
         return x + 360.0 * np.round((ref - x) / 360.0)
