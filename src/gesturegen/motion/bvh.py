@@ -453,23 +453,25 @@ def _frame_lines(values: np.ndarray) -> list[str]:
     """
     bits = values.view(np.int64)
     varying = np.flatnonzero((bits != bits[:1]).any(axis=0))
+    # "%r" of a float is its repr; one %-format per line costs half of joining reprs
     if varying.size * 2 > values.shape[1]:
-        return [" ".join(map(repr, row)) for row in values.tolist()]
+        template = " ".join(["%r"] * values.shape[1])
+        return [template % tuple(row) for row in values.tolist()]
     first = [repr(v) for v in values[0].tolist()]
     cut = [-1, *varying.tolist(), values.shape[1]]
     fixed = [" ".join(first[a + 1:b]) for a, b in zip(cut[:-1], cut[1:])]       # text between varying columns
     template = _join_template(fixed)
-    return [template % tuple(map(repr, row)) for row in values[:, varying].tolist()]
+    return [template % tuple(row) for row in values[:, varying].tolist()]
 
 
 def _join_template(fixed: list[str]) -> str:
-    """``fixed[0] %s fixed[1] %s ... fixed[-1]`` with single spaces, empty pieces left out."""
+    """``fixed[0] %r fixed[1] %r ... fixed[-1]`` with single spaces, empty pieces left out."""
     parts = []
     for k, f in enumerate(fixed):
         if f:
             parts.append(f.replace("%", "%%"))
         if k < len(fixed) - 1:
-            parts.append("%s")
+            parts.append("%r")
     return " ".join(parts)
 
 
