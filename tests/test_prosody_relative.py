@@ -7,6 +7,7 @@ import pytest
 
 from gesturegen import ConfigError
 from gesturegen.audio.prosody import (
+    MIN_VOICED_FRAMES,
     PRIOR_F0_HZ,
     ProsodyConfig,
     RunningReference,
@@ -110,6 +111,23 @@ def test_running_reference_converges_to_the_whole_and_uses_the_prior_first():
         short.add(f0[a:a + 3], db[a:a + 3])
     v = f0 > 0
     assert short.reference().f0_hz == pytest.approx(np.median(f0[v][-50:]))
+
+
+@pytest.mark.parametrize("window", [1, 10, 11, 64])
+def test_running_reference_is_the_median_of_its_window_after_every_block(window):
+    """Kept sorted as frames arrive (repeated values included), the reference is exactly
+    np.median of the last ``window`` voiced frames after every block."""
+    rng = np.random.default_rng(window)
+    f0 = np.where(rng.random(600) < 0.6, np.round(rng.uniform(100, 300, 600), 0), 0.0)   # ties
+    db = np.round(rng.uniform(20, 80, 600), 1)
+    run = RunningReference(window_frames=window)
+    for a in range(0, 600, 4):
+        run.add(f0[a:a + 4], db[a:a + 4])
+        v = f0[:a + 4] > 0
+        if v.sum() >= MIN_VOICED_FRAMES:
+            ref = run.reference()
+            assert ref.f0_hz == np.median(f0[:a + 4][v][-window:])
+            assert ref.level_db == np.median(db[:a + 4][v][-window:])
 
 
 @pytest.mark.parametrize("kwargs, match", [({"normalisation": "loudness"}, "normalisation"),

@@ -16,6 +16,8 @@ first or last frame) pitch is 0 (unvoiced) and intensity is the edge frame's val
 
 from __future__ import annotations
 
+import bisect
+import collections
 import dataclasses
 import math
 import os
@@ -323,30 +325,44 @@ class RunningReference:
 
     ``add`` the Praat frames as they are computed; ``reference`` is the median voiced f0 and
     level of the most recent ``window_frames`` voiced frames (all of them until there are that
-    many), or ``prior`` until ``MIN_VOICED_FRAMES`` voiced frames have been heard.
+    many), or ``prior`` until ``MIN_VOICED_FRAMES`` voiced frames have been heard. The values
+    are kept sorted as they arrive, so a reference costs the same however long the stream has
+    run (a median of the whole window at every block grew with it).
     """
 
     def __init__(self, *, prior: SpeechReference | None = None, window_frames: int = 9000):
         self.prior = prior
-        self._f0: list[float] = []
-        self._db: list[float] = []
         self._window = int(window_frames)
+        self._order: collections.deque = collections.deque()     # (f0, dB) in the order heard
+        self._f0: list[float] = []                                # the same values, sorted
+        self._db: list[float] = []
+        self._heard = 0                                            # voiced frames, all told
 
     def add(self, pitch_hz, intensity_db) -> None:
         f0 = np.asarray(pitch_hz, dtype=np.float64)
         db = np.asarray(intensity_db, dtype=np.float64)
         voiced = np.isfinite(f0) & (f0 > 0)
-        self._f0.extend(f0[voiced].tolist())
-        self._db.extend(db[voiced].tolist())
-        if len(self._f0) > 2 * self._window:          # keep the lists bounded, trim rarely
-            del self._f0[:-self._window], self._db[:-self._window]
+        for f, d in zip(f0[voiced].tolist(), db[voiced].tolist()):
+            self._heard += 1
+            self._order.append((f, d))
+            bisect.insort(self._f0, f)
+            bisect.insort(self._db, d)
+            if len(self._order) > self._window:                  # the oldest leaves the window
+                f_old, d_old = self._order.popleft()
+                del self._f0[bisect.bisect_left(self._f0, f_old)]
+                del self._db[bisect.bisect_left(self._db, d_old)]
 
     def reference(self) -> SpeechReference:
-        if len(self._f0) < MIN_VOICED_FRAMES:
+        if self._heard < MIN_VOICED_FRAMES:
             return self.prior if self.prior is not None else SpeechReference(PRIOR_F0_HZ, PRIOR_LEVEL_DB)
-        f0 = self._f0[-self._window:]
-        db = self._db[-self._window:]
-        return SpeechReference(float(np.median(f0)), float(np.median(db)))
+        return SpeechReference(_sorted_median(self._f0), _sorted_median(self._db))
+
+
+def _sorted_median(values: list[float]) -> float:
+    """The median of a sorted list, as ``np.median`` computes it (the mean of the middle two)."""
+    n = len(values)
+    mid = n // 2
+    return float(values[mid]) if n % 2 else (values[mid - 1] + values[mid]) / 2.0
 
 
 def min_duration_s(config: ProsodyConfig | None = None) -> float:
