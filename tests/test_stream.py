@@ -60,6 +60,31 @@ def test_chains_continue_exactly_from_their_state(model, hello):
         run_chains(model.stack, None, labels[:, :2], rngs=[g], state=(state[0][:, :1], state[1]), **kw)
 
 
+def test_frame_by_frame_draws_do_not_depend_on_how_the_frames_are_split(model, hello):
+    """With init noise (two draws per frame) and draws="frame", calls of any length draw what
+    calls of one frame each draw; the default chunked draws do not (the noise of a chunk comes
+    after all its uniforms)."""
+    x, sr = hello
+    labels = speech_labels(model, x, sr=sr, correlation="random", rng=np.random.default_rng(0))[None, :80]
+    seed = seed_frames(model)[None]
+    kw = dict(gibbs_steps=5, dtype=np.dtype("float32"), init_noise=0.01, mean_field_last=False)
+
+    def split(bounds, **extra):
+        g, state, parts = np.random.default_rng(3), None, []
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            z, state = run_chains(model.stack, seed if state is None else None, labels[:, a:b], rngs=[g],
+                                  state=state, return_state=True, **kw, **extra)
+            parts.append(z)
+        return np.concatenate(parts, axis=1)
+
+    singles = split(list(range(81)))
+    np.testing.assert_array_equal(split([0, 2, 3, 70, 80], draws="frame"), singles)
+    np.testing.assert_array_equal(split([0, 80], draws="frame"), singles)
+    assert not np.array_equal(split([0, 80]), singles)
+    with pytest.raises(ValueError, match="draws"):
+        run_chains(model.stack, seed, labels[:, :2], rngs=[np.random.default_rng(0)], draws="batch", **kw)
+
+
 def test_the_motion_does_not_depend_on_how_the_audio_is_cut(model, hello):
     x, sr = hello
     one, st = _stream(model, x, sr, [], seed=4)

@@ -284,22 +284,23 @@ class GestureStream:
         return self._corr_values[k]
 
     def _chains(self, total: int | None) -> np.ndarray:
-        """Run the chains for every frame whose label window is known."""
+        """Run the chains for every frame whose label window is known, in one call: the random
+        numbers are drawn frame by frame (``draws="frame"``), so however the pushes cut the
+        frames, the chains draw the same numbers."""
         ready = len(self._pitch) - self._w if total is None else total
-        frames = []
         st = self.model.stack
-        while self._n_labels < ready:
-            t = self._n_labels
-            y = self._labels(t, None if total is None else total - 1)[None, None, :]
-            if self._chain_params is None:          # the parameters as the loop reads them, once
-                self._chain_params = ChainParams(st, np.float32)
-            z, self._state = run_chains(st, self._seed_z if self._state is None else None, y,
-                                        gibbs_steps=self._steps, rngs=[self._chain_rng], dtype=np.dtype("float32"),
-                                        init_noise=0.01, mean_field_last=False, state=self._state,
-                                        return_state=True, params=self._chain_params)
-            frames.append(z[0])
-            self._n_labels += 1
-        return np.concatenate(frames) if frames else np.empty((0, st.n_channels))
+        if self._n_labels >= ready:
+            return np.empty((0, st.n_channels))
+        last = None if total is None else total - 1
+        y = np.stack([self._labels(t, last) for t in range(self._n_labels, ready)])[None]
+        if self._chain_params is None:          # the parameters as the loop reads them, once
+            self._chain_params = ChainParams(st, np.float32)
+        z, self._state = run_chains(st, self._seed_z if self._state is None else None, y,
+                                    gibbs_steps=self._steps, rngs=[self._chain_rng], dtype=np.dtype("float32"),
+                                    init_noise=0.01, mean_field_last=False, state=self._state,
+                                    return_state=True, params=self._chain_params, draws="frame")
+        self._n_labels = ready
+        return z[0]
 
     def _finish(self, z: np.ndarray, *, final: bool) -> np.ndarray:
         m = self.model

@@ -81,6 +81,9 @@ def run_chains(stack, seed: np.ndarray | None, labels: np.ndarray, **kwargs):
     computation as one longer call; the random numbers are drawn per call, in chunks of
     ``CHUNK_FRAMES`` frames, so the draws match only when the calls split the frames alike
     (with ``init_noise=0``, whatever the split: then the only draws are the uniforms).
+    ``draws="frame"`` draws them frame by frame instead (a frame's uniforms, then its noise),
+    so that any split of the frames into calls draws the same numbers, the same as calls of one
+    frame each (live generation, which advances by whatever frames a push makes ready).
     ``params``, a :class:`ChainParams` of this stack, saves preparing them on every call.
 
     BLAS runs single-threaded inside the loop (:mod:`.threads`): its products (B rows; at
@@ -94,7 +97,7 @@ def run_chains(stack, seed: np.ndarray | None, labels: np.ndarray, **kwargs):
 def _run_chains(stack, seed: np.ndarray | None, labels: np.ndarray, *, gibbs_steps: int,
                 rngs: list[np.random.Generator], dtype: np.dtype, init_noise: float,
                 mean_field_last: bool, state: tuple[np.ndarray, np.ndarray] | None = None,
-                return_state: bool = False, params: ChainParams | None = None):
+                return_state: bool = False, params: ChainParams | None = None, draws: str = "chunk"):
     crbm, fcrbm = stack.crbm, stack.fcrbm
     B, T, L = labels.shape
     n, m, K = crbm.order, fcrbm.order, gibbs_steps
@@ -108,6 +111,8 @@ def _run_chains(stack, seed: np.ndarray | None, labels: np.ndarray, *, gibbs_ste
                          f"(expected ({B}, {n}, {C}) and ({B}, {m}, {V}))")
     if K < 1:
         raise ValueError(f"gibbs_steps must be >= 1, got {K}")
+    if draws not in ("chunk", "frame"):
+        raise ValueError(f"draws must be 'chunk' or 'frame', got {draws!r}")
     dt = np.dtype(dtype)
 
     if params is None or params.dtype != dt:
@@ -159,9 +164,15 @@ def _run_chains(stack, seed: np.ndarray | None, labels: np.ndarray, *, gibbs_ste
         np.matmul(Zc[:cj], Qh, out=SB[:cj])
         SB[:cj] += b_t
         for b in range(B):                  # each chain draws from its own generator, in frame order
-            rngs[b].random(dtype=dt, out=U[b, :cj])
-            if init_noise:
-                rngs[b].standard_normal(dtype=dt, out=NZ[b, :cj])
+            if draws == "chunk":
+                rngs[b].random(dtype=dt, out=U[b, :cj])
+                if init_noise:
+                    rngs[b].standard_normal(dtype=dt, out=NZ[b, :cj])
+                continue
+            for j in range(cj):
+                rngs[b].random(dtype=dt, out=U[b, j])
+                if init_noise:
+                    rngs[b].standard_normal(dtype=dt, out=NZ[b, j])
         if init_noise:
             NZ[:, :cj] *= init_noise
 
