@@ -328,20 +328,17 @@ class GestureStream:
         if not (p.retime or p.rest):
             return arms
         self._decoded = np.concatenate([self._decoded, arms])
-        out = np.empty_like(arms)
+        n = arms.shape[0]
         space = self.model.arm_space
         cfg_t, cfg_r = p.retime_config, p.rest_config
-        for j in range(arms.shape[0]):
+        pos = np.empty(n)
+        weights = np.zeros(n)
+        for j in range(n):                # the rules' states advance frame by frame
             t = self._n_paused
             if p.retime:
                 db = self._intensity_db[t]
                 level = min(max((db - (self._level_db[t] - cfg_t.below_db)) / cfg_t.ramp_db, 0.0), 1.0)
-                pos = self._retimer.step(level) - self._decoded_start
-                i0 = int(math.floor(pos))
-                i1 = min(i0 + 1, self._decoded.shape[0] - 1)
-                frame = self._decoded[i0] + (pos - i0) * (self._decoded[i1] - self._decoded[i0])
-            else:
-                frame = arms[j]
+                pos[j] = self._retimer.step(level) - self._decoded_start
             if p.rest:
                 # the speech up to the label window ahead (whatever the pushes' sizes), or all at the end
                 end = len(self._intensity_db) if final else min(t + self._w + 1, len(self._intensity_db))
@@ -350,10 +347,17 @@ class GestureStream:
                                          config=cfg_r, reference=SpeechReference(0.0, self._level_db[t]))
                 w = rest_weight(active, fps=self.fps, config=cfg_r,
                                 start_at_rest=start == 0 and p.start_at_rest)[t - start]
-                w = self._rest_w = leave_rest_by(w, self._rest_w, fps=self.fps, config=cfg_r)
-                frame = blend_to_rest(frame[None], space.rest_arms, np.array([w]), joints=space.joint_rotations)[0]
-            out[j] = frame
+                weights[j] = self._rest_w = leave_rest_by(w, self._rest_w, fps=self.fps, config=cfg_r)
             self._n_paused += 1
+        if p.retime:                      # each frame between its two neighbours, as retime() does
+            x = self._decoded
+            i0 = np.floor(pos).astype(np.int64)
+            i1 = np.minimum(i0 + 1, x.shape[0] - 1)
+            out = x[i0] + (pos - i0)[:, None] * (x[i1] - x[i0])
+        else:
+            out = arms
+        if p.rest:                        # the blend is frame by frame: all of this push's in one call
+            out = blend_to_rest(out, space.rest_arms, weights, joints=space.joint_rotations)
         if p.retime:                      # frames before the play position are not needed again
             drop = max(0, int(math.floor(self._retimer.position)) - self._decoded_start - 1)
             self._decoded = self._decoded[drop:]
