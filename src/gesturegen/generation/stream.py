@@ -68,6 +68,11 @@ PIECE_S = 0.1
 
 # Seconds of prosody per Praat call by default (GestureStream's block_frames).
 BLOCK_S = 0.1
+# Audio before each block that Praat sees by default. On 60 s of ZEGGS and BEAT2 speech and
+# the example speech, the windows agree with Praat on the whole sound alike from 0.05 s to
+# 0.25 s of context (voicing on 97-99 % of frames, median level difference 0.03 dB) and much
+# worse with none (65-77 %); Praat's cost grows with the window (docs/design "Speed").
+CONTEXT_S = 0.1
 
 class GestureStream:
     """Generate arm gestures for speech that arrives piece by piece.
@@ -108,7 +113,7 @@ class GestureStream:
 
     def __init__(self, model, *, sr: int, seed=None, correlation="random", initial_pose=None,
                  gibbs_steps: int = GIBBS_STEPS, smooth: bool | str = True, block_frames: int | None = None,
-                 context_s: float = 0.25, margin_s: float = 0.05, style: str | None = None,
+                 context_s: float = CONTEXT_S, margin_s: float = 0.05, style: str | None = None,
                  retime: bool = True, rest: bool | None = None):
         if isinstance(sr, bool) or not isinstance(sr, (int, np.integer)) or sr <= 0:
             raise ConfigError("sr", f"must be a positive whole number of samples per second, got {sr!r}")
