@@ -81,6 +81,8 @@ def test_continuous_euler_is_nearest_euler_frame_by_frame(seed):
     for t in range(e.shape[0]):
         prev = expected[t] = nearest_euler(e[t], prev)
     np.testing.assert_array_equal(continuous_euler(e, reference_deg=ref), expected)
+    for n in (1, 2, 3, 4, 5):                  # the few frames of a live push, either path
+        np.testing.assert_array_equal(continuous_euler(e[:n], reference_deg=ref), expected[:n])
 
 
 def test_continuous_exp_map_avoids_the_flip_at_180_degrees():

@@ -40,6 +40,11 @@ DEFAULT_REPRESENTATION = "expmap"
 _ROT = ("Xrotation", "Yrotation", "Zrotation")
 
 
+# Up to this many frames (a live stream's few frames a push) the rule runs frame by frame:
+# the guess and its check cost more numpy calls than that.
+_FRAME_BY_FRAME = 3
+
+
 def continuous_euler(euler_deg: np.ndarray, *, reference_deg: np.ndarray | None = None) -> np.ndarray:
     """Make Euler triples continuous over time (axis 0), keeping every rotation.
 
@@ -65,6 +70,10 @@ def continuous_euler(euler_deg: np.ndarray, *, reference_deg: np.ndarray | None 
         return out
     ref = e[0] if reference_deg is None else np.asarray(reference_deg, dtype=np.float64)
     out[0] = nearest_euler(e[0], ref)
+    if e.shape[0] <= _FRAME_BY_FRAME:                                # the rule itself: fewer steps
+        for t in range(1, e.shape[0]):
+            out[t] = nearest_euler(e[t], out[t - 1])
+        return out
     t = 1
     while t < e.shape[0]:
         guess = _guess_continuous(e[t - 1:], out[t - 1])           # frames t-1 ... from out[t-1]

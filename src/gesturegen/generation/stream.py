@@ -272,12 +272,15 @@ class GestureStream:
                 self._audio = self._audio[keep_from - self._audio_start:]
                 self._audio_start = keep_from
 
-    def _labels(self, t: int, last: int | None) -> np.ndarray:
-        """The label vector of frame t (edges padded by repetition, as offline)."""
+    def _labels(self, t0: int, t1: int, last: int | None) -> np.ndarray:
+        """The label vectors of frames t0 .. t1 - 1 (edges padded by repetition, as offline)."""
         top = len(self._pitch) - 1 if last is None else last
-        idx = np.clip(np.arange(t - self._w, t + self._w + 1), 0, top).tolist()
-        windows = [track[i] for track in self._tracks for i in idx]      # O(w), however long the stream
-        return self._layout.build(np.asarray(windows)[None], self._correlation(t)[None], style=self.style)[0]
+        windows, corr = [], []
+        for t in range(t0, t1):
+            idx = np.clip(np.arange(t - self._w, t + self._w + 1), 0, top).tolist()
+            windows.append([track[i] for track in self._tracks for i in idx])   # O(w), however long the stream
+            corr.append(self._correlation(t))           # in frame order: the draws do not depend on the pushes
+        return self._layout.build(np.asarray(windows), np.asarray(corr), style=self.style)
 
     def _correlation(self, t: int) -> np.ndarray:
         if self._corr_mode == "constant":
@@ -296,8 +299,7 @@ class GestureStream:
         st = self.model.stack
         if self._n_labels >= ready:
             return np.empty((0, st.n_channels))
-        last = None if total is None else total - 1
-        y = np.stack([self._labels(t, last) for t in range(self._n_labels, ready)])[None]
+        y = self._labels(self._n_labels, ready, None if total is None else total - 1)[None]
         if self._chain_params is None:          # the parameters as the loop reads them, once
             self._chain_params = ChainParams(st, np.float32)
         z, self._state = run_chains(st, self._seed_z if self._state is None else None, y,
