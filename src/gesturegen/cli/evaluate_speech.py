@@ -28,6 +28,8 @@ def register(sub) -> None:
     p.add_argument("--style", default=None, metavar="NAME", help="one of the model's styles (default: its default)")
     p.add_argument("--no-retime", action="store_true", help="generate without retiming the pauses")
     p.add_argument("--no-rest", action="store_true", help="generate without bringing the arms to rest")
+    p.add_argument("--no-emphasis", action="store_true",
+                   help="generate without scaling the strokes by the speech's loudness")
     p.add_argument("-o", "--output", default=None, metavar="REPORT.md", help="also write the table to a file")
     p.add_argument("--json", default=None, metavar="REPORT.json", help="write the measures as JSON")
     p.add_argument("--plots", default=None, metavar="DIR",
@@ -49,8 +51,8 @@ def run(args: argparse.Namespace) -> int:
     files = [str(p) for p in find_speech(args.speech)]
     model = GestureModel.load(args.model if args.model else default_model_path())
     style = model.resolve_style(args.style, option="--style")
-    rows = speech_report(model, files, seeds=args.seeds, style=style, retime=not args.no_retime,
-                         rest=False if args.no_rest else None)
+    options = dict(retime=not args.no_retime, rest=False if args.no_rest else None, emphasis=not args.no_emphasis)
+    rows = speech_report(model, files, seeds=args.seeds, style=style, **options)
     reference = (model.corpus_summary or {}).get("motion_reference")
     table = format_speech_report(rows, reference)
     sys.stdout.write(table + "\n")
@@ -64,8 +66,7 @@ def run(args: argparse.Namespace) -> int:
         folder = Path(args.plots)
         folder.mkdir(exist_ok=True)
         for f in files:
-            motion = generate(model, f, seed=args.seeds[0], style=style, retime=not args.no_retime,
-                              rest=False if args.no_rest else None)
+            motion = generate(model, f, seed=args.seeds[0], style=style, **options)
             plot_prosody(f, folder / f"{Path(f).stem}.png", motion=motion,
                          title=f"{Path(f).name}: the model's motion, seed {args.seeds[0]}")
     if args.json is not None:

@@ -86,6 +86,9 @@ def register(sub) -> None:
                    help="play the model's motion as it comes, without slowing it down between words")
     p.add_argument("--no-rest", action="store_true",
                    help="keep the arms moving through pauses instead of bringing them to rest")
+    p.add_argument("--no-emphasis", action="store_true",
+                   help="play the model's strokes at their own size, not larger where the speech is loud "
+                        "and smaller where it is soft")
     smoothing.add_argument("--paper-smoothing", action="store_true",
                            help="the paper's smoothing exactly as written, without our re-check of the "
                                 "frames its low-pass filter pushes above the threshold")
@@ -170,7 +173,8 @@ def run(args: argparse.Namespace) -> int:
     style = model.resolve_style(args.style, option="--style")      # before any work
     correlation = _load_curve(correlation) if isinstance(correlation, Path) else correlation
     smooth = False if args.no_smooth else "paper" if args.paper_smoothing else True
-    pauses = {"retime": not args.no_retime, "rest": False if args.no_rest else None}
+    pauses = {"retime": not args.no_retime, "rest": False if args.no_rest else None,
+              "emphasis": not args.no_emphasis}
     fps = check_fps(model, args.fps)
     if bulk and not args.live:
         return _run_bulk(args, model, pairs, out_dir, correlation=correlation, smooth=smooth, style=style,

@@ -13,9 +13,10 @@ The pipeline (docs/design "Generation", Chiu & Marsella section 3.4):
 3. the stack generates normalised arm features frame by frame from a seed pose
    (:meth:`HFCRBM.generate`), which are de-normalised and decoded to the arm joints' Euler
    channels in degrees (:mod:`gesturegen.data.representation`);
-4. pauses (:mod:`.pauses`): the motion is retimed to slow down between words and catch up as
-   speech resumes, and in the pauses between phrases the arms come to rest (for a model
-   whose corpus measured a rest pose);
+4. pauses and emphasis (:mod:`.pauses`, :mod:`.emphasis`): the motion is retimed to slow down
+   between words and catch up as speech resumes, its strokes grow with the speech's loudness
+   and shrink when it is soft, and in the pauses between phrases the arms come to rest (for
+   a model whose corpus measured a rest pose);
 5. the paper's wrist-acceleration smoothing (section 3.5, :mod:`.smoothing`);
 6. the arm channels are merged into the full training skeleton, every other channel from the
    model's neutral pose, giving a :class:`~gesturegen.motion.types.Motion` ready for BVH.
@@ -40,6 +41,8 @@ from ..defaults import GIBBS_STEPS
 from ..errors import ConfigError, GestureGenError, ModelError
 from ..motion.bvh import read_bvh
 from ..motion.types import Motion
+from ..audio.prosody import speech_reference
+from .emphasis import EmphasisConfig, emphasis_gain, emphasise
 from .pauses import (
     RestConfig,
     RetimeConfig,
@@ -239,21 +242,23 @@ def _prepare(model, audio, *, sr, seed, correlation, seed_pose: np.ndarray, styl
 
 @dataclass(frozen=True)
 class Pauses:
-    """What generation does in pauses (:mod:`.pauses`): ``retime`` and ``rest`` on or off, and
-    their settings."""
+    """What generation does with the speech's level (:mod:`.pauses`, :mod:`.emphasis`):
+    ``retime``, ``emphasis`` and ``rest`` on or off, and their settings."""
 
     retime: bool = True
     rest: bool = True
     retime_config: RetimeConfig = RetimeConfig()
     rest_config: RestConfig = RestConfig()
+    emphasis: bool = True
+    emphasis_config: EmphasisConfig = EmphasisConfig()
     start_at_rest: bool = True     # the output blends in from rest (not when an initial pose is given)
 
 
-def check_pauses(model, *, retime, rest, initial_pose=None) -> Pauses:
-    """The pause options of generation: ``retime`` True/False; ``rest`` True, False or None
-    (None: when the model has a rest pose; True for a model without one is a ConfigError).
-    With an ``initial_pose`` the output starts from it, not from rest."""
-    for name, v in (("retime", retime), ("rest", rest)):
+def check_pauses(model, *, retime, rest, emphasis=True, initial_pose=None) -> Pauses:
+    """The pause options of generation: ``retime`` and ``emphasis`` True/False; ``rest`` True,
+    False or None (None: when the model has a rest pose; True for a model without one is a
+    ConfigError). With an ``initial_pose`` the output starts from it, not from rest."""
+    for name, v in (("retime", retime), ("rest", rest), ("emphasis", emphasis)):
         if not (v is None or isinstance(v, (bool, np.bool_))):
             raise ConfigError(name, f"expected True or False, got {v!r}")
     has = model.arm_space.has_rest
@@ -261,15 +266,20 @@ def check_pauses(model, *, retime, rest, initial_pose=None) -> Pauses:
         raise ConfigError("rest", "the model has no rest pose (its corpus was prepared before rest poses were "
                                   "measured); prepare and train again, or generate without rest")
     return Pauses(retime=bool(retime) if retime is not None else True, rest=has if rest is None else bool(rest),
-                  start_at_rest=initial_pose is None)
+                  emphasis=bool(emphasis) if emphasis is not None else True, start_at_rest=initial_pose is None)
 
 
 def apply_pauses(model, arms: np.ndarray, pros: Prosody, pauses: Pauses) -> np.ndarray:
-    """Decoded arm channels (T, C) retimed and brought to rest in the pauses of ``pros``."""
+    """Decoded arm channels (T, C) retimed, emphasised and brought to rest in the pauses of ``pros``."""
     if pauses.retime:
         level = speech_level(pros.pitch_hz[: arms.shape[0]], pros.intensity_db[: arms.shape[0]],
                              config=pauses.retime_config)
         arms = retime(arms, play_positions(level, fps=model.fps, config=pauses.retime_config))
+    if pauses.emphasis:
+        n = arms.shape[0]
+        ref = speech_reference(pros.pitch_hz[:n], pros.intensity_db[:n])
+        gain = emphasis_gain(pros.intensity_db[:n], level_db=ref.level_db, config=pauses.emphasis_config)
+        arms = emphasise(arms, gain, fps=model.fps, config=pauses.emphasis_config)
     if pauses.rest:
         space = model.arm_space
         active = speech_activity(pros.pitch_hz[: arms.shape[0]], pros.intensity_db[: arms.shape[0]],
@@ -353,7 +363,7 @@ def check_gibbs_steps(gibbs_steps) -> int:
 def generate(model, audio, *, sr: int | None = None, seed=None, correlation="sample",
              initial_pose=None, gibbs_steps: int = GIBBS_STEPS, smooth: bool | str = True,
              style: str | None = None, retime: bool = True, rest: bool | None = None,
-             fps: float | None = None) -> Motion:
+             emphasis: bool = True, fps: float | None = None) -> Motion:
     """Generate arm gestures for speech.
 
     Parameters
@@ -385,6 +395,9 @@ def generate(model, audio, *, sr: int | None = None, seed=None, correlation="sam
     rest : bool or None
         Bring the arms to rest in the pauses between phrases; None (default): when the model
         has a rest pose.
+    emphasis : bool
+        Let the strokes grow with the speech's loudness and shrink when it is soft
+        (:mod:`.emphasis`).
     fps : float, optional
         Output frame rate; default ``model.output_fps`` (the frame rate of the motion the
         model learned from: a model trained at 15 fps from 30 fps capture gives 30 fps,
@@ -404,7 +417,7 @@ def generate(model, audio, *, sr: int | None = None, seed=None, correlation="sam
     smooth = check_smooth(smooth)
     style = model.resolve_style(style)
     fps = check_fps(model, fps)
-    pauses = check_pauses(model, retime=retime, rest=rest, initial_pose=initial_pose)
+    pauses = check_pauses(model, retime=retime, rest=rest, emphasis=emphasis, initial_pose=initial_pose)
     p = _prepare(model, audio, sr=sr, seed=seed, correlation=correlation,
                  seed_pose=seed_frames(model, initial_pose), style=style)
     z = model.generate_normalised(p.seed, p.labels, gibbs_steps=k, rng=p.rng)
@@ -475,7 +488,8 @@ def generate_many(model, audios: Sequence, *, sr: int | None = None, seeds: Sequ
                   correlation="sample", initial_pose=None, gibbs_steps: int = GIBBS_STEPS,
                   smooth: bool | str = True, batch: bool = True, style: str | None = None,
                   batch_size: int = BATCH_SIZE, workers: int | None = None,
-                  retime: bool = True, rest: bool | None = None, fps: float | None = None) -> list[Motion]:
+                  retime: bool = True, rest: bool | None = None, emphasis: bool = True,
+                  fps: float | None = None) -> list[Motion]:
     """Generate for several utterances: batches of chains in matrix products, batches over processes.
 
     Every utterance gets ``style`` (default: the model's default style).
@@ -500,7 +514,7 @@ def generate_many(model, audios: Sequence, *, sr: int | None = None, seeds: Sequ
     k = check_gibbs_steps(gibbs_steps)
     smooth = check_smooth(smooth)
     style = model.resolve_style(style)
-    pauses = check_pauses(model, retime=retime, rest=rest, initial_pose=initial_pose)
+    pauses = check_pauses(model, retime=retime, rest=rest, emphasis=emphasis, initial_pose=initial_pose)
     fps = check_fps(model, fps)
     audios = list(audios)
     seeds = list(range(len(audios))) if seeds is None else list(seeds)

@@ -57,6 +57,7 @@ from .generate import (
     correlation_track,
     seed_frames,
 )
+from .emphasis import Emphasiser, emphasis_gain
 from .pauses import Retimer, blend_to_rest, leave_rest_by, rest_weight, speech_activity
 from .smoothing import arm_space_wrist_fn, smooth_motion
 
@@ -88,9 +89,9 @@ class GestureStream:
         "random": 2 s stretches of training correlation values drawn uniformly (the paper's
         pseudo-random values); a number or four numbers: constants (see
         :func:`gesturegen.generation.correlation_track`).
-    initial_pose, gibbs_steps, smooth, retime, rest
-        As for :func:`gesturegen.generation.generate`. The retiming runs frame by frame as
-        offline; the rest weight of a frame sees the speech up to the label window's edge
+    initial_pose, gibbs_steps, smooth, retime, rest, emphasis
+        As for :func:`gesturegen.generation.generate`. The retiming and the emphasis run frame
+        by frame as offline (against the speech level heard so far); the rest weight of a frame sees the speech up to the label window's edge
         ahead of it, so the arms leave rest later than offline when speech resumes, no faster
         than the offline ramp (:func:`~gesturegen.generation.pauses.leave_rest_by`).
     style : str, optional
@@ -114,7 +115,7 @@ class GestureStream:
     def __init__(self, model, *, sr: int, seed=None, correlation="random", initial_pose=None,
                  gibbs_steps: int = GIBBS_STEPS, smooth: bool | str = True, block_frames: int | None = None,
                  context_s: float = CONTEXT_S, margin_s: float = 0.05, style: str | None = None,
-                 retime: bool = True, rest: bool | None = None):
+                 retime: bool = True, rest: bool | None = None, emphasis: bool = True):
         if isinstance(sr, bool) or not isinstance(sr, (int, np.integer)) or sr <= 0:
             raise ConfigError("sr", f"must be a positive whole number of samples per second, got {sr!r}")
         if block_frames is None:
@@ -131,8 +132,9 @@ class GestureStream:
         self.fps = float(model.fps)
         self._steps = check_gibbs_steps(gibbs_steps)
         self._smooth = check_smooth(smooth)
-        self._pauses = check_pauses(model, retime=retime, rest=rest, initial_pose=initial_pose)
+        self._pauses = check_pauses(model, retime=retime, rest=rest, emphasis=emphasis, initial_pose=initial_pose)
         self._retimer = Retimer(fps=self.fps, config=self._pauses.retime_config)
+        self._emphasiser = Emphasiser(fps=self.fps, config=self._pauses.emphasis_config)
         self._block = int(block_frames)
         self._context_s = float(context_s)
         self._margin_s = float(margin_s)
@@ -330,9 +332,9 @@ class GestureStream:
     _REST_WINDOW_S = 3.0
 
     def _paused(self, arms: np.ndarray, *, final: bool) -> np.ndarray:
-        """The pause stage (:mod:`.pauses`) of newly decoded frames, frame by frame."""
+        """The pause and emphasis stage (:mod:`.pauses`, :mod:`.emphasis`) of newly decoded frames."""
         p = self._pauses
-        if not (p.retime or p.rest):
+        if not (p.retime or p.rest or p.emphasis):
             return arms
         self._decoded = np.concatenate([self._decoded, arms])
         n = arms.shape[0]
@@ -340,6 +342,7 @@ class GestureStream:
         cfg_t, cfg_r = p.retime_config, p.rest_config
         pos = np.empty(n)
         weights = np.zeros(n)
+        t0 = self._n_paused
         for j in range(n):                # the rules' states advance frame by frame
             t = self._n_paused
             if p.retime:
@@ -363,6 +366,10 @@ class GestureStream:
             out = x[i0] + (pos - i0)[:, None] * (x[i1] - x[i0])
         else:
             out = arms
+        if p.emphasis:                    # against the speech level heard by each frame's time
+            gain = emphasis_gain(self._intensity_db[t0:t0 + n], level_db=self._level_db[t0:t0 + n],
+                                 config=p.emphasis_config)
+            out = np.stack([self._emphasiser.step(out[j], gain[j]) for j in range(n)])
         if p.rest:                        # the blend is frame by frame: all of this push's in one call
             out = blend_to_rest(out, space.rest_arms, weights, joints=space.joint_rotations)
         if p.retime:                      # frames before the play position are not needed again

@@ -1,0 +1,113 @@
+"""Emphasis: the arms' excursions grow with the loudness of the speech and shrink when it is soft.
+
+The model's own motion follows the speech's timing only loosely (docs/model-selection.md,
+"How much of the synchrony is the model's own"). People's strokes are larger on the loud,
+stressed parts of their speech. This stage, applied after the retiming and before the rest
+blend (docs/design "Pauses and emphasis"), scales each frame's excursion from a moving centre
+of the motion by a gain set by the frame's loudness:
+
+    centre_t = centre_{t-1} + alpha (x_t - centre_{t-1}),  alpha = 1 - exp(-1 / (centre_s fps))
+    y_t = centre_t + gain_t (x_t - centre_t)
+
+``gain_t`` runs from ``EmphasisConfig.low`` in frames ``below_db`` or more under the speech
+level (the recording's median voiced level, as the pause stage measures it) to ``high`` from
+``range_db`` above that: with the defaults, at the speech level and louder. Digital silence
+takes the low gain. The centre is a causal exponential average, so the rule runs frame by
+frame, and a live stream (:class:`~gesturegen.generation.GestureStream`) applies it as offline
+generation does (:class:`Emphasiser`). Slow drifts of the pose (slower than ``centre_s``) pass
+unchanged; strokes are scaled.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ConfigError
+
+__all__ = ["EmphasisConfig", "emphasis_gain", "Emphasiser", "emphasise"]
+
+# Intensity (dB) at or below which a frame is digital silence (as in .pauses).
+_SILENT_DB = 0.0
+
+
+@dataclass(frozen=True)
+class EmphasisConfig:
+    """Settings of the emphasis stage; chosen on validation folds (docs/model-selection.md,
+    "Emphasis").
+
+    Parameters
+    ----------
+    below_db : float
+        Frames this many dB or more under the speech level take the ``low`` gain ...
+    range_db : float
+        ... and frames ``range_db`` above that (with the defaults: the speech level) or louder
+        the ``high`` gain; the gain is linear in dB between.
+    low, high : float
+        The gains of the softest and the loudest frames (1 leaves a frame as it is).
+    centre_s : float
+        Time constant of the moving centre the excursions are measured from, in seconds.
+    """
+
+    below_db: float = 12.0
+    range_db: float = 12.0
+    low: float = 0.6
+    high: float = 1.15
+    centre_s: float = 0.5
+
+    def __post_init__(self):
+        for name in ("below_db", "range_db", "low", "high", "centre_s"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise ConfigError(f"emphasis.{name}", f"must be a number >= 0, got {v!r}")
+        for name in ("range_db", "centre_s"):
+            if getattr(self, name) == 0:
+                raise ConfigError(f"emphasis.{name}", "must be > 0")
+
+
+def emphasis_gain(intensity_db, *, level_db, config: EmphasisConfig | None = None) -> np.ndarray:
+    """Each frame's gain [shape=(n,)] from its intensity (dB) and the speech level (dB; one
+    number, or one per frame as a stream knows it)."""
+    config = EmphasisConfig() if config is None else config
+    db = np.asarray(intensity_db, dtype=np.float64)
+    db = np.where(np.isfinite(db), db, -np.inf)
+    e = np.clip((db - (np.asarray(level_db, dtype=np.float64) - config.below_db)) / config.range_db, 0.0, 1.0)
+    e = np.where(db > _SILENT_DB, e, 0.0)
+    return config.low + (config.high - config.low) * e
+
+
+class Emphasiser:
+    """The emphasis rule one frame at a time; its state is the moving centre.
+
+    ``step(frame, gain)`` takes an arm frame (C,) in degrees and its gain and returns the
+    emphasised frame. Offline generation runs it over all frames (:func:`emphasise`), a
+    stream frame by frame: both give the same frames.
+    """
+
+    def __init__(self, *, fps: float, config: EmphasisConfig | None = None):
+        self.config = EmphasisConfig() if config is None else config
+        self.alpha = 1.0 - math.exp(-1.0 / (self.config.centre_s * float(fps)))
+        self.centre: np.ndarray | None = None
+
+    def step(self, frame: np.ndarray, gain: float) -> np.ndarray:
+        x = np.asarray(frame, dtype=np.float64)
+        if self.centre is None:
+            self.centre = x.copy()
+        else:
+            self.centre = self.centre + self.alpha * (x - self.centre)
+        return self.centre + float(gain) * (x - self.centre)
+
+
+def emphasise(arms: np.ndarray, gain: np.ndarray, *, fps: float, config: EmphasisConfig | None = None) -> np.ndarray:
+    """:class:`Emphasiser` over every frame of ``arms`` [shape=(n, C)], degrees, continuous."""
+    x = np.asarray(arms, dtype=np.float64)
+    g = np.asarray(gain, dtype=np.float64)
+    if x.ndim != 2 or g.shape != (x.shape[0],):
+        raise ValueError(f"shapes do not fit: arms {x.shape}, gain {g.shape}")
+    e = Emphasiser(fps=fps, config=config)
+    out = np.empty_like(x)
+    for t in range(x.shape[0]):
+        out[t] = e.step(x[t], g[t])
+    return out

@@ -1,0 +1,137 @@
+"""The emphasis stage: known gains, the rule's arithmetic, strokes scaled and drifts kept, and
+generation whose strokes grow where the speech is loud."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+import soundfile as sf
+from _models_synthetic import tiny_config
+from _synthetic_pairs import SR, _write_pair
+
+from gesturegen.cli import main
+from gesturegen.data.prepare import prepare
+from gesturegen.errors import ConfigError
+from gesturegen.generation import GestureStream, generate
+from gesturegen.generation.emphasis import EmphasisConfig, Emphasiser, emphasis_gain, emphasise
+from gesturegen.models import GestureModel, train
+from gesturegen.motion.bvh import read_bvh
+from gesturegen.motion.kinematics import joint_positions
+
+FPS = 15.0
+
+
+def test_the_gain_runs_from_low_to_high_over_the_configured_decibels():
+    cfg = EmphasisConfig(below_db=12.0, range_db=12.0, low=0.6, high=1.2)
+    db = np.array([70.0, 64.0, 58.0, 40.0, 80.0, 0.0, -np.inf, np.nan])
+    g = emphasis_gain(db, level_db=70.0, config=cfg)
+    np.testing.assert_allclose(g[:5], [1.2, 0.9, 0.6, 0.6, 1.2], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(g[5:], 0.6)                  # digital silence, and no value
+    per_frame = emphasis_gain(np.array([64.0, 64.0]), level_db=np.array([70.0, 64.0]), config=cfg)
+    np.testing.assert_allclose(per_frame, [0.9, 1.2], atol=1e-12)
+
+
+def test_frame_by_frame_is_the_whole_and_a_gain_of_one_changes_nothing():
+    rng = np.random.default_rng(0)
+    x = np.cumsum(rng.standard_normal((200, 6)), axis=0)
+    g = rng.uniform(0.5, 1.3, 200)
+    e = Emphasiser(fps=FPS)
+    stepped = np.stack([e.step(x[t], g[t]) for t in range(200)])
+    np.testing.assert_array_equal(stepped, emphasise(x, g, fps=FPS))
+    np.testing.assert_allclose(emphasise(x, np.ones(200), fps=FPS), x, rtol=0, atol=1e-9)
+
+
+def test_strokes_are_scaled_by_the_gain_and_slow_drifts_pass():
+    t = np.arange(int(20 * FPS)) / FPS
+    stroke = 10.0 * np.sin(2 * np.pi * 2.0 * t)                  # 2 Hz strokes of ±10 degrees
+    drift = 3.0 * t                                               # 3 degrees a second
+    x = np.stack([40.0 + stroke, 40.0 + drift], axis=1)
+    g = np.where(t < 10.0, 0.6, 1.2)
+    y = emphasise(x, g, fps=FPS, config=EmphasisConfig(centre_s=0.5))
+    soft, loud = (t > 4) & (t < 10), t > 14
+
+    def swing(m):
+        return np.ptp(y[m, 0] - 40.0) / np.ptp(stroke[m])
+
+    assert swing(soft) == pytest.approx(0.6, rel=0.1)
+    assert swing(loud) == pytest.approx(1.2, rel=0.1)
+    slope = np.polyfit(t[loud], y[loud, 1], 1)[0]
+    assert slope == pytest.approx(3.0, rel=0.01)                  # the drift keeps its rate
+
+
+@pytest.mark.parametrize("kwargs", [{"low": -0.1}, {"range_db": 0}, {"centre_s": 0}, {"high": float("nan")},
+                                    {"below_db": True}])
+def test_bad_settings(kwargs):
+    with pytest.raises(ConfigError):
+        EmphasisConfig(**kwargs)
+
+
+@pytest.fixture(scope="module")
+def model(tmp_path_factory):
+    root = tmp_path_factory.mktemp("emphasis")
+    _write_pair(root / "data", "take1", seed=1)
+    _write_pair(root / "data", "take2", seed=2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        corpus = prepare(root / "data", root / "corpus", progress=False)
+    cfg = tiny_config(crbm__epochs=150, fcrbm__epochs=100, crbm__learning_rate=1e-2, fcrbm__learning_rate=1e-2)
+    trained = train(corpus, cfg, seed=0, progress=False)
+    trained.save(root / "model")
+    loaded = GestureModel.load(root / "model")
+    loaded.folder = root / "model"
+    return loaded
+
+
+@pytest.fixture(scope="module")
+def loud_and_soft(tmp_path_factory):
+    """A voiced tone whose loudness alternates: 2 s at full level, 1 s 15 dB softer."""
+    t = np.arange(int(9.0 * SR)) / SR
+    soft = (t % 3.0) >= 2.0
+    amp = np.where(soft, 0.3 * 10 ** (-15 / 20), 0.3)
+    x = (amp * np.sin(2 * np.pi * 180.0 * t)).astype(np.float32)
+    path = tmp_path_factory.mktemp("speech") / "loud_soft.wav"
+    sf.write(path, x, SR)
+    return path, soft
+
+
+def _speed(model, motion):
+    w = joint_positions(model.skeleton, motion.values, list(model.wrist_joints))
+    return np.linalg.norm(np.gradient(w, axis=0), axis=-1).sum(axis=1) * motion.fps
+
+
+def test_generated_strokes_grow_where_the_speech_is_loud(model, loud_and_soft):
+    path, soft_samples = loud_and_soft
+    step = SR / model.fps
+    n = int(round(9.0 * model.fps))
+    soft = soft_samples[np.minimum((np.arange(n) * step).astype(int), soft_samples.size - 1)]
+    inner = np.ones(n, bool)
+    inner[: int(model.fps)] = False                               # past the blend-in from the seed
+    for seed in (0, 1, 2):
+        opts = dict(seed=seed, fps=model.fps, smooth=False, retime=False, rest=False)
+        plain = _speed(model, generate(model, path, emphasis=False, **opts))
+        emph = _speed(model, generate(model, path, **opts))
+        ratio_plain = plain[inner & ~soft].mean() / plain[inner & soft].mean()
+        ratio_emph = emph[inner & ~soft].mean() / emph[inner & soft].mean()
+        assert ratio_emph > 1.3 * ratio_plain
+
+
+def test_options_the_cli_and_a_stream(model, loud_and_soft, tmp_path):
+    path, _ = loud_and_soft
+    with pytest.raises(ConfigError, match="emphasis"):
+        generate(model, path, seed=0, emphasis="yes")
+    out = tmp_path / "plain.bvh"
+    assert main(["generate", str(path), "-o", str(out), "--model", str(model.folder), "--seed", "0",
+                 "--no-emphasis", "--quiet"]) == 0
+    np.testing.assert_allclose(read_bvh(out).values, generate(model, path, seed=0, emphasis=False).values,
+                               atol=1e-4)
+    assert np.abs(read_bvh(out).values - generate(model, path, seed=0).values).max() > 0.5
+    x, sr = sf.read(path)
+
+    def stream(step, **kw):
+        st = GestureStream(model, sr=sr, seed=3, **kw)
+        return np.concatenate([st.push(x[a:a + step]) for a in range(0, x.size, step)] + [st.close()])
+
+    np.testing.assert_array_equal(stream(x.size), stream(1733))     # emphasis live: cut-independent
+    assert np.abs(stream(1600) - stream(1600, emphasis=False)).max() > 0.5
