@@ -3,7 +3,7 @@
 The model's own motion follows the speech's timing only loosely (docs/model-selection.md,
 "How much of the synchrony is the model's own"). People's strokes are larger on the loud,
 stressed parts of their speech. This stage, applied after the retiming and before the rest
-blend (docs/design "Pauses and emphasis"), scales each frame's excursion from a moving centre
+blend (docs/design "Pauses"), scales each frame's excursion from a moving centre
 of the motion by a gain set by the frame's loudness:
 
     centre_t = centre_{t-1} + alpha (x_t - centre_{t-1}),  alpha = 1 - exp(-1 / (centre_s fps))

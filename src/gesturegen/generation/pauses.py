@@ -54,7 +54,7 @@ __all__ = ["RestConfig", "RetimeConfig", "speech_activity", "speech_level", "res
 
 @dataclass(frozen=True)
 class RestConfig:
-    """Settings of the rest mechanism (docs/design "Rest in pauses"); times in seconds.
+    """Settings of the rest mechanism (docs/design "Pauses"); times in seconds.
 
     Parameters
     ----------
