@@ -104,3 +104,25 @@ def _write_pair(folder, stem, *, seed=0, audio_s=DURATION_S, fps=SRC_FPS, suffix
     spans = GESTURES + ([(audio_s - tail_s, audio_s)] if tail_s else [])
     sf.write(folder / f"{stem}{suffix}", _tone_bursts(spans, duration_s=audio_s), SR)
     return folder / f"{stem}.bvh"
+
+
+def trained_pair_model(root):
+    """A tiny model trained on two synthetic recordings (seeds 1 and 2) under ``root``, with a
+    rest pose: ``(corpus, model)``, the model loaded from ``root / "model"`` (its ``folder``)."""
+    import warnings
+
+    from _models_synthetic import tiny_config
+
+    from gesturegen.data.prepare import prepare
+    from gesturegen.models import GestureModel, train
+
+    _write_pair(root / "data", "take1", seed=1)
+    _write_pair(root / "data", "take2", seed=2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        corpus = prepare(root / "data", root / "corpus", progress=False)
+    cfg = tiny_config(crbm__epochs=150, fcrbm__epochs=100, crbm__learning_rate=1e-2, fcrbm__learning_rate=1e-2)
+    train(corpus, cfg, seed=0, progress=False).save(root / "model")
+    model = GestureModel.load(root / "model")
+    model.folder = root / "model"
+    return corpus, model

@@ -3,20 +3,15 @@ generation whose strokes grow where the speech is loud."""
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 import pytest
 import soundfile as sf
-from _models_synthetic import tiny_config
-from _synthetic_pairs import SR, _write_pair
+from _synthetic_pairs import SR, trained_pair_model
 
 from gesturegen.cli import main
-from gesturegen.data.prepare import prepare
 from gesturegen.errors import ConfigError
 from gesturegen.generation import GestureStream, generate
 from gesturegen.generation.emphasis import EmphasisConfig, Emphasiser, emphasis_gain, emphasise
-from gesturegen.models import GestureModel, train
 from gesturegen.motion.bvh import read_bvh
 from gesturegen.motion.kinematics import joint_positions
 
@@ -70,18 +65,7 @@ def test_bad_settings(kwargs):
 
 @pytest.fixture(scope="module")
 def model(tmp_path_factory):
-    root = tmp_path_factory.mktemp("emphasis")
-    _write_pair(root / "data", "take1", seed=1)
-    _write_pair(root / "data", "take2", seed=2)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        corpus = prepare(root / "data", root / "corpus", progress=False)
-    cfg = tiny_config(crbm__epochs=150, fcrbm__epochs=100, crbm__learning_rate=1e-2, fcrbm__learning_rate=1e-2)
-    trained = train(corpus, cfg, seed=0, progress=False)
-    trained.save(root / "model")
-    loaded = GestureModel.load(root / "model")
-    loaded.folder = root / "model"
-    return loaded
+    return trained_pair_model(tmp_path_factory.mktemp("emphasis"))[1]
 
 
 @pytest.fixture(scope="module")

@@ -3,38 +3,23 @@ rest, the motion slowed between words, the same in a stream, and the options' er
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 import pytest
 import soundfile as sf
-from _models_synthetic import tiny_config
-from _synthetic_pairs import SR, _tone_bursts, _write_pair
+from _synthetic_pairs import SR, _tone_bursts, trained_pair_model
 
 from gesturegen.cli import main
-from gesturegen.data.prepare import prepare
 from gesturegen.data.segments import rest_frames
 from gesturegen.errors import ConfigError
 from gesturegen.generation import GestureStream, generate
 from gesturegen.generation.pauses import RestConfig, speech_activity
-from gesturegen.models import GestureModel, train
+from gesturegen.models import GestureModel
 from gesturegen.motion.kinematics import joint_positions
 
 
 @pytest.fixture(scope="module")
 def corpus_and_model(tmp_path_factory):
-    root = tmp_path_factory.mktemp("pauses")
-    _write_pair(root / "data", "take1", seed=1)
-    _write_pair(root / "data", "take2", seed=2)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        corpus = prepare(root / "data", root / "corpus", progress=False)
-    cfg = tiny_config(crbm__epochs=150, fcrbm__epochs=100, crbm__learning_rate=1e-2, fcrbm__learning_rate=1e-2)
-    model = train(corpus, cfg, seed=0, progress=False)
-    model.save(root / "model")
-    loaded = GestureModel.load(root / "model")
-    loaded.folder = root / "model"
-    return corpus, loaded
+    return trained_pair_model(tmp_path_factory.mktemp("pauses"))
 
 
 @pytest.fixture(scope="module")

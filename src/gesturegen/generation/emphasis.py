@@ -25,13 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ConfigError
+from .pauses import SILENT_DB, check_settings
 
 __all__ = ["EmphasisConfig", "emphasis_gain", "Emphasiser", "emphasise"]
-
-# Intensity (dB) at or below which a frame is digital silence (as in .pauses).
-_SILENT_DB = 0.0
-
 
 @dataclass(frozen=True)
 class EmphasisConfig:
@@ -58,13 +54,7 @@ class EmphasisConfig:
     centre_s: float = 0.5
 
     def __post_init__(self):
-        for name in ("below_db", "range_db", "low", "high", "centre_s"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise ConfigError(f"emphasis.{name}", f"must be a number >= 0, got {v!r}")
-        for name in ("range_db", "centre_s"):
-            if getattr(self, name) == 0:
-                raise ConfigError(f"emphasis.{name}", "must be > 0")
+        check_settings(self, "emphasis", positive=("range_db", "centre_s"))
 
 
 def emphasis_gain(intensity_db, *, level_db, config: EmphasisConfig | None = None) -> np.ndarray:
@@ -74,7 +64,7 @@ def emphasis_gain(intensity_db, *, level_db, config: EmphasisConfig | None = Non
     db = np.asarray(intensity_db, dtype=np.float64)
     db = np.where(np.isfinite(db), db, -np.inf)
     e = np.clip((db - (np.asarray(level_db, dtype=np.float64) - config.below_db)) / config.range_db, 0.0, 1.0)
-    e = np.where(db > _SILENT_DB, e, 0.0)
+    e = np.where(db > SILENT_DB, e, 0.0)
     return config.low + (config.high - config.low) * e
 
 

@@ -34,14 +34,13 @@ import numpy as np
 from scipy import signal
 from scipy.interpolate import CubicSpline
 
-from ..audio.prosody import Prosody, ProsodyConfig, extract_prosody
+from ..audio.prosody import Prosody, ProsodyConfig, extract_prosody, speech_reference
 from ..data.channels import rotation_channel_index, unwrap_degrees
 from ..data.resample import resample_motion
 from ..defaults import GIBBS_STEPS
 from ..errors import ConfigError, GestureGenError, ModelError
 from ..motion.bvh import read_bvh
 from ..motion.types import Motion
-from ..audio.prosody import speech_reference
 from .emphasis import EmphasisConfig, emphasis_gain, emphasise
 from .pauses import (
     RestConfig,

@@ -34,6 +34,7 @@ which both wrists hang below the gesture threshold and hardly move (``gesturegen
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -84,13 +85,19 @@ class RestConfig:
     blend_in_s: float = 0.5
 
     def __post_init__(self):
-        for name in ("below_db", "min_gap_s", "min_sound_s", "delay_s", "rise_s", "lead_s", "blend_in_s"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise ConfigError(f"rest.{name}", f"must be a number >= 0, got {v!r}")
-        for name in ("below_db", "rise_s", "lead_s", "blend_in_s"):
-            if getattr(self, name) == 0:
-                raise ConfigError(f"rest.{name}", "must be > 0")
+        check_settings(self, "rest", positive=("below_db", "rise_s", "lead_s", "blend_in_s"))
+
+
+def check_settings(config, prefix: str, *, positive: tuple[str, ...] = ()) -> None:
+    """Every field of a settings dataclass a number >= 0, those in ``positive`` > 0
+    (ConfigError naming ``prefix.field`` otherwise)."""
+    for f in dataclasses.fields(config):
+        v = getattr(config, f.name)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+            raise ConfigError(f"{prefix}.{f.name}", f"must be a number >= 0, got {v!r}")
+    for name in positive:
+        if getattr(config, name) == 0:
+            raise ConfigError(f"{prefix}.{name}", "must be > 0")
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -269,16 +276,11 @@ class RetimeConfig:
     ramp_db: float = 10.0
 
     def __post_init__(self):
-        for name in ("slow", "fast", "catch_per_s", "below_db", "ramp_db"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise ConfigError(f"retime.{name}", f"must be a number >= 0, got {v!r}")
+        check_settings(self, "retime", positive=("ramp_db",))
         if not 0 < self.slow <= 1:
             raise ConfigError("retime.slow", f"must be in (0, 1], got {self.slow!r}")
         if self.fast < 1:
             raise ConfigError("retime.fast", f"must be >= 1, got {self.fast!r}")
-        if self.ramp_db == 0:
-            raise ConfigError("retime.ramp_db", "must be > 0")
 
 
 def speech_level(pitch_hz, intensity_db, *, config: RetimeConfig | None = None,

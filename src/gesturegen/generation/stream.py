@@ -49,6 +49,7 @@ from ..defaults import GIBBS_STEPS
 from ..errors import AudioError, ConfigError, GestureGenError, ModelError
 from ..models.chains import ChainParams, run_chains
 from ..motion.types import Motion
+from .emphasis import Emphasiser, emphasis_gain
 from .generate import (
     CORRELATION_BLOCK_S,
     check_gibbs_steps,
@@ -57,7 +58,6 @@ from .generate import (
     correlation_track,
     seed_frames,
 )
-from .emphasis import Emphasiser, emphasis_gain
 from .pauses import Retimer, blend_to_rest, leave_rest_by, rest_weight, speech_activity
 from .smoothing import arm_space_wrist_fn, smooth_motion
 
@@ -91,9 +91,10 @@ class GestureStream:
         :func:`gesturegen.generation.correlation_track`).
     initial_pose, gibbs_steps, smooth, retime, rest, emphasis
         As for :func:`gesturegen.generation.generate`. The retiming and the emphasis run frame
-        by frame as offline (against the speech level heard so far); the rest weight of a frame sees the speech up to the label window's edge
-        ahead of it, so the arms leave rest later than offline when speech resumes, no faster
-        than the offline ramp (:func:`~gesturegen.generation.pauses.leave_rest_by`).
+        by frame as offline (against the speech level heard so far); the rest weight of a
+        frame sees the speech up to the label window's edge ahead of it, so the arms leave
+        rest later than offline when speech resumes, no faster than the offline ramp
+        (:func:`~gesturegen.generation.pauses.leave_rest_by`).
     style : str, optional
         One of ``model.styles`` (default ``model.default_style``), as for
         :func:`gesturegen.generation.generate`: it gates the top layer, and the correlation
