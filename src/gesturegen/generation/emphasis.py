@@ -9,10 +9,13 @@ of the motion by a gain set by the frame's loudness:
     centre_t = centre_{t-1} + alpha (x_t - centre_{t-1}),  alpha = 1 - exp(-1 / (centre_s fps))
     y_t = centre_t + gain_t (x_t - centre_t)
 
-``gain_t`` runs from ``EmphasisConfig.low`` in frames ``below_db`` or more under the speech
-level (the recording's median voiced level, as the pause stage measures it) to ``high`` from
-``range_db`` above that: with the defaults, at the speech level and louder. Digital silence
-takes the low gain. The centre is a causal exponential average, so the rule runs frame by
+``gain_t`` follows the frame's loudness, from ``EmphasisConfig.low`` in frames ``below_db``
+or more under the speech level (the recording's median voiced level, as the pause stage
+measures it) to ``high`` from ``range_db`` above that: with the defaults, at the speech level
+and louder. Digital silence takes the low gain. Loudness jumps at every syllable onset, and a
+jump of the gain would jump the arms, so the gain follows it through two exponential averages
+in a row (``gain_s`` each: a critically damped second-order filter, whose output and slope are
+both continuous). The centre is a causal exponential average, so the rule runs frame by
 frame, and a live stream (:class:`~gesturegen.generation.GestureStream`) applies it as offline
 generation does (:class:`Emphasiser`). Slow drifts of the pose (slower than ``centre_s``) pass
 unchanged; strokes are scaled.
@@ -45,6 +48,9 @@ class EmphasisConfig:
         The gains of the softest and the loudest frames (1 leaves a frame as it is).
     centre_s : float
         Time constant of the moving centre the excursions are measured from, in seconds.
+    gain_s : float
+        Time constant of each of the two averages the gain follows the loudness through, in
+        seconds (0: the gain follows it frame by frame).
     """
 
     below_db: float = 12.0
@@ -52,6 +58,7 @@ class EmphasisConfig:
     low: float = 0.6
     high: float = 1.15
     centre_s: float = 0.5
+    gain_s: float = 0.05
 
     def __post_init__(self):
         check_settings(self, "emphasis", positive=("range_db", "centre_s"))
@@ -68,26 +75,39 @@ def emphasis_gain(intensity_db, *, level_db, config: EmphasisConfig | None = Non
     return config.low + (config.high - config.low) * e
 
 
-class Emphasiser:
-    """The emphasis rule one frame at a time; its state is the moving centre.
+def _smoothing(time_s: float, fps: float) -> float:
+    """The weight of a new value in an exponential average of time constant ``time_s``."""
+    return 1.0 if time_s == 0 else 1.0 - math.exp(-1.0 / (time_s * float(fps)))
 
-    ``step(frame, gain)`` takes an arm frame (C,) in degrees and its gain and returns the
-    emphasised frame. Offline generation runs it over all frames (:func:`emphasise`), a
-    stream frame by frame: both give the same frames.
+
+class Emphasiser:
+    """The emphasis rule one frame at a time; its state is the moving centre and the gain's
+    two averages.
+
+    ``step(frame, gain)`` takes an arm frame (C,) in degrees and its target gain
+    (:func:`emphasis_gain`) and returns the emphasised frame. Offline generation runs it over
+    all frames (:func:`emphasise`), a stream frame by frame: both give the same frames.
     """
 
     def __init__(self, *, fps: float, config: EmphasisConfig | None = None):
         self.config = EmphasisConfig() if config is None else config
-        self.alpha = 1.0 - math.exp(-1.0 / (self.config.centre_s * float(fps)))
+        self.alpha = _smoothing(self.config.centre_s, fps)
+        self.beta = _smoothing(self.config.gain_s, fps)
         self.centre: np.ndarray | None = None
+        self.gain = (0.0, 0.0)            # the two averages of the target gain
 
     def step(self, frame: np.ndarray, gain: float) -> np.ndarray:
         x = np.asarray(frame, dtype=np.float64)
+        g1, g2 = self.gain
         if self.centre is None:
             self.centre = x.copy()
+            g1 = g2 = float(gain)
         else:
             self.centre = self.centre + self.alpha * (x - self.centre)
-        return self.centre + float(gain) * (x - self.centre)
+            g1 = g1 + self.beta * (float(gain) - g1)
+            g2 = g2 + self.beta * (g1 - g2)
+        self.gain = (g1, g2)
+        return self.centre + g2 * (x - self.centre)
 
 
 def emphasise(arms: np.ndarray, gain: np.ndarray, *, fps: float, config: EmphasisConfig | None = None) -> np.ndarray:
