@@ -201,7 +201,7 @@ def test_smoothing_modes_match_the_smoothing_function(model, speech, tmp_path):
     # a threshold at the 90th percentile of the raw motion's own wrist accelerations, so that
     # its peaks are above it and the low-pass filter of the frames beside them can push those
     # over: the re-check has frames to act on; the model's own pace (no pause stage)
-    own = {"retime": False, "rest": False}
+    own = {"retime": False, "rest": False, "emphasis": False}
     raw = generate(model, speech, seed=0, smooth=False, fps=model.fps, **own).values[:, model.channel_index]
     fn = wrist_position_fn(model.skeleton, model.channel_index, model.neutral_pose, model.wrist_joints)
     acc = wrist_acceleration(fn(raw), fps=model.fps)
@@ -220,7 +220,8 @@ def test_smoothing_modes_match_the_smoothing_function(model, speech, tmp_path):
     low_dir = low.save(tmp_path / "low_threshold_model")
     out = tmp_path / "paper.bvh"
     assert main(["generate", str(speech), "-o", str(out), "--model", str(low_dir), "--seed", "0",
-                 "--paper-smoothing", "--no-retime", "--no-rest", "--fps", str(low.fps), "--quiet"]) == 0
+                 "--paper-smoothing", "--no-retime", "--no-rest", "--no-emphasis", "--fps", str(low.fps),
+                 "--quiet"]) == 0
     cols = [read_bvh(out).skeleton.channel_names.index(c) for c in low.channel_names]
     np.testing.assert_allclose(read_bvh(out).values[:, cols], expect["paper"], atol=1e-4)
     with pytest.raises(SystemExit) as info:

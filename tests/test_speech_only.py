@@ -51,8 +51,8 @@ def test_pauses_slow_the_arms_and_bring_them_to_rest(model):
         assert r.long_pauses_to_rest >= 2 / 3
         assert r.above_head_share < 0.05
     assert np.mean([r.r for r in rows]) > np.mean([r.r_shifted for r in rows]) + 0.2
-    # without the pause stage the same model moves on through the pauses
-    free = speech_report(model, [(x, SR)], seeds=(0, 1), retime=False, rest=False)
+    # without the pause and emphasis stage the same model moves on through the pauses
+    free = speech_report(model, [(x, SR)], seeds=(0, 1), retime=False, rest=False, emphasis=False)
     assert np.mean([r.pause_speed_ratio for r in free]) > np.mean([r.pause_speed_ratio for r in rows])
     for r in rows:                                      # the hands of the ZEGGS speaker, in cm
         assert 80 < r.height_median < 160 and 10 < r.spread_median < 120
