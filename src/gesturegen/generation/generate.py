@@ -270,19 +270,18 @@ def check_pauses(model, *, retime, rest, emphasis=True, initial_pose=None) -> Pa
 
 def apply_pauses(model, arms: np.ndarray, pros: Prosody, pauses: Pauses) -> np.ndarray:
     """Decoded arm channels (T, C) retimed, emphasised and brought to rest in the pauses of ``pros``."""
+    n = arms.shape[0]
+    pitch_hz, intensity_db = pros.pitch_hz[:n], pros.intensity_db[:n]
+    ref = speech_reference(pitch_hz, intensity_db)          # the recording's speech level, for all three
     if pauses.retime:
-        level = speech_level(pros.pitch_hz[: arms.shape[0]], pros.intensity_db[: arms.shape[0]],
-                             config=pauses.retime_config)
+        level = speech_level(pitch_hz, intensity_db, config=pauses.retime_config, reference=ref)
         arms = retime(arms, play_positions(level, fps=model.fps, config=pauses.retime_config))
     if pauses.emphasis:
-        n = arms.shape[0]
-        ref = speech_reference(pros.pitch_hz[:n], pros.intensity_db[:n])
-        gain = emphasis_gain(pros.intensity_db[:n], level_db=ref.level_db, config=pauses.emphasis_config)
+        gain = emphasis_gain(intensity_db, level_db=ref.level_db, config=pauses.emphasis_config)
         arms = emphasise(arms, gain, fps=model.fps, config=pauses.emphasis_config)
     if pauses.rest:
         space = model.arm_space
-        active = speech_activity(pros.pitch_hz[: arms.shape[0]], pros.intensity_db[: arms.shape[0]],
-                                 fps=model.fps, config=pauses.rest_config)
+        active = speech_activity(pitch_hz, intensity_db, fps=model.fps, config=pauses.rest_config, reference=ref)
         w = rest_weight(active, fps=model.fps, config=pauses.rest_config, start_at_rest=pauses.start_at_rest)
         arms = blend_to_rest(arms, space.rest_arms, w, joints=space.joint_rotations)
     return arms

@@ -337,7 +337,8 @@ class GestureStream:
         p = self._pauses
         if not (p.retime or p.rest or p.emphasis):
             return arms
-        self._decoded = np.concatenate([self._decoded, arms])
+        if p.retime:                      # the retiming plays from the model's frames kept here
+            self._decoded = np.concatenate([self._decoded, arms])
         n = arms.shape[0]
         space = self.model.arm_space
         cfg_t, cfg_r = p.retime_config, p.rest_config
