@@ -56,6 +56,23 @@ def test_strokes_are_scaled_by_the_gain_and_slow_drifts_pass():
     assert slope == pytest.approx(3.0, rel=0.01)                  # the drift keeps its rate
 
 
+def test_the_applied_gain_rises_smoothly_after_a_step_of_the_loudness():
+    """A step of the target gain (a syllable onset) reaches the arms over a few frames, with
+    no jump: the two averages in a row start slowly and settle without overshoot."""
+    cfg = EmphasisConfig(gain_s=0.05)
+    e = Emphasiser(fps=FPS, config=cfg)
+    applied = []
+    for t in range(20):
+        e.step(np.zeros(3), 0.6 if t < 5 else 1.15)
+        applied.append(e.gain[1])
+    rise = np.diff(applied[4:])                                  # from the step on
+    assert np.all(rise >= 0) and applied[-1] == pytest.approx(1.15, abs=1e-3)
+    assert applied[5] - applied[4] < 0.6 * (1.15 - 0.6)          # not at once
+    frames_to_90 = int(np.argmax(np.asarray(applied[5:]) > 0.6 + 0.9 * 0.55)) + 1
+    assert 2 <= frames_to_90 <= 5                                 # 0.13-0.33 s at 15 fps
+    assert Emphasiser(fps=FPS, config=EmphasisConfig(gain_s=0)).beta == 1.0      # 0: frame by frame
+
+
 @pytest.mark.parametrize("kwargs", [{"low": -0.1}, {"range_db": 0}, {"centre_s": 0}, {"high": float("nan")},
                                     {"below_db": True}])
 def test_bad_settings(kwargs):

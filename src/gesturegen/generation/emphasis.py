@@ -32,6 +32,7 @@ from .pauses import SILENT_DB, check_settings
 
 __all__ = ["EmphasisConfig", "emphasis_gain", "Emphasiser", "emphasise"]
 
+
 @dataclass(frozen=True)
 class EmphasisConfig:
     """Settings of the emphasis stage; chosen on validation folds (docs/model-selection.md,
