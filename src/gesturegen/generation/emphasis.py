@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .pauses import SILENT_DB, check_settings
+from .pauses import check_settings, level_ramp
 
 __all__ = ["EmphasisConfig", "emphasis_gain", "Emphasiser", "emphasise"]
 
@@ -69,10 +69,7 @@ def emphasis_gain(intensity_db, *, level_db, config: EmphasisConfig | None = Non
     """Each frame's gain [shape=(n,)] from its intensity (dB) and the speech level (dB; one
     number, or one per frame as a stream knows it)."""
     config = EmphasisConfig() if config is None else config
-    db = np.asarray(intensity_db, dtype=np.float64)
-    db = np.where(np.isfinite(db), db, -np.inf)
-    e = np.clip((db - (np.asarray(level_db, dtype=np.float64) - config.below_db)) / config.range_db, 0.0, 1.0)
-    e = np.where(db > SILENT_DB, e, 0.0)
+    e = level_ramp(intensity_db, level_db=level_db, below_db=config.below_db, ramp_db=config.range_db)
     return config.low + (config.high - config.low) * e
 
 

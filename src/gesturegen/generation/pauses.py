@@ -49,7 +49,8 @@ from ..motion.rotations import euler_to_quaternion, joints_by_order, nearest_eul
 # samples, floored at 0 dB by the prosody extraction.
 SILENT_DB = 0.0
 
-__all__ = ["RestConfig", "RetimeConfig", "speech_activity", "speech_level", "rest_weight", "leave_rest_by",
+__all__ = ["RestConfig", "RetimeConfig", "speech_activity", "level_ramp", "speech_level", "rest_weight",
+           "leave_rest_by",
            "blend_to_rest", "retime", "play_positions", "Retimer"]
 
 
@@ -283,16 +284,23 @@ class RetimeConfig:
             raise ConfigError("retime.fast", f"must be >= 1, got {self.fast!r}")
 
 
+def level_ramp(intensity_db, *, level_db, below_db: float, ramp_db: float) -> np.ndarray:
+    """Each frame's loudness on [0, 1]: 0 at ``below_db`` under the speech level ``level_db``
+    (one number, or one per frame as a stream knows it) and quieter, and for digital silence;
+    1 from ``ramp_db`` above that; linear in dB between."""
+    db = np.asarray(intensity_db, dtype=np.float64)
+    db = np.where(np.isfinite(db), db, -np.inf)
+    level = np.clip((db - (np.asarray(level_db, dtype=np.float64) - below_db)) / ramp_db, 0.0, 1.0)
+    return np.where(db > SILENT_DB, level, 0.0)               # digital silence is quiet
+
+
 def speech_level(pitch_hz, intensity_db, *, config: RetimeConfig | None = None,
                  reference: SpeechReference | None = None) -> np.ndarray:
     """How much each frame is speech, in [0, 1]: 0 at ``below_db`` under the speech level and
     quieter, 1 from ``ramp_db`` above that (the speech level: :func:`speech_reference`)."""
     config = RetimeConfig() if config is None else config
-    db = np.asarray(intensity_db, dtype=np.float64)
-    ref = speech_reference(pitch_hz, db) if reference is None else reference
-    db = np.where(np.isfinite(db), db, -np.inf)
-    level = np.clip((db - (ref.level_db - config.below_db)) / config.ramp_db, 0.0, 1.0)
-    return np.where(db > SILENT_DB, level, 0.0)               # digital silence is quiet
+    ref = speech_reference(pitch_hz, intensity_db) if reference is None else reference
+    return level_ramp(intensity_db, level_db=ref.level_db, below_db=config.below_db, ramp_db=config.ramp_db)
 
 
 class Retimer:

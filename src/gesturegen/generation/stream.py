@@ -58,7 +58,7 @@ from .generate import (
     correlation_track,
     seed_frames,
 )
-from .pauses import Retimer, blend_to_rest, leave_rest_by, rest_weight, speech_activity
+from .pauses import Retimer, blend_to_rest, leave_rest_by, level_ramp, rest_weight, speech_activity
 from .smoothing import arm_space_wrist_fn, smooth_motion
 
 __all__ = ["GestureStream", "stream_motion"]
@@ -345,12 +345,13 @@ class GestureStream:
         pos = np.empty(n)
         weights = np.zeros(n)
         t0 = self._n_paused
+        # the speech level of each frame as heard by its time (offline: speech_level)
+        levels = level_ramp(self._intensity_db[t0:t0 + n], level_db=self._level_db[t0:t0 + n],
+                            below_db=cfg_t.below_db, ramp_db=cfg_t.ramp_db)
         for j in range(n):                # the rules' states advance frame by frame
             t = self._n_paused
             if p.retime:
-                db = self._intensity_db[t]
-                level = min(max((db - (self._level_db[t] - cfg_t.below_db)) / cfg_t.ramp_db, 0.0), 1.0)
-                pos[j] = self._retimer.step(level) - self._decoded_start
+                pos[j] = self._retimer.step(float(levels[j])) - self._decoded_start
             if p.rest:
                 # the speech up to the label window ahead (whatever the pushes' sizes), or all at the end
                 end = len(self._intensity_db) if final else min(t + self._w + 1, len(self._intensity_db))
