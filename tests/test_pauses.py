@@ -96,6 +96,22 @@ def test_a_stream_hearing_a_prefix_gets_the_offline_weights_but_for_the_lead():
         np.testing.assert_allclose(prefix[ok], full[:k][ok])
 
 
+@pytest.mark.parametrize("start_at_rest", [True, False])
+def test_one_frames_weight_is_the_whole_arrays_element(start_at_rest):
+    # what a stream asks for, frame by frame: the same number as the whole computation's
+    rng = np.random.default_rng(11)
+    for trial in range(40):
+        active = np.repeat(rng.random(12) < rng.random(), rng.integers(1, 9))
+        if trial % 5 == 0:
+            active[:] = trial % 10 == 0               # all speech, or all pause
+        full = rest_weight(active, fps=FPS, start_at_rest=start_at_rest)
+        one = [rest_weight(active, fps=FPS, start_at_rest=start_at_rest, at=k) for k in range(active.size)]
+        assert all(isinstance(w, float) for w in one)
+        np.testing.assert_array_equal(one, full)
+    with pytest.raises(IndexError):
+        rest_weight(np.ones(4, dtype=bool), fps=FPS, at=4)
+
+
 def test_blend_is_the_rotation_halfway_and_leaves_weight_zero_frames_alone():
     joints = [(np.array([0, 1, 2]), "ZYX")]
     arms = np.array([[0.0, 0.0, 0.0], [90.0, 0.0, 0.0], [10.0, 20.0, 30.0], [370.0, 0.0, 0.0]])

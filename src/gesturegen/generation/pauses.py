@@ -146,7 +146,7 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
 
 
 def rest_weight(active, *, fps: float, config: RestConfig | None = None,
-                start_at_rest: bool = True) -> np.ndarray:
+                start_at_rest: bool = True, at: int | None = None):
     """How far towards rest each frame's arms are, in [0, 1].
 
     A pause running into the last frame stays at rest: the recording ends there, or, for a
@@ -164,31 +164,53 @@ def rest_weight(active, *, fps: float, config: RestConfig | None = None,
         The first frames blend in from rest over ``blend_in_s`` (generation starts at rest),
         and a pause at the start is at rest from its first frame; False (generation from a
         given initial pose): a pause at the start comes to rest as any other.
+    at : int, optional
+        Only this frame's weight (a float), the same number as the whole array's element ``at``
+        (a stream needs one frame's at a time).
 
     Returns
     -------
-    np.ndarray [shape=(n,), float64]
+    np.ndarray [shape=(n,), float64], or float with ``at``
     """
     config = RestConfig() if config is None else config
     active = np.asarray(active, dtype=bool)
     n = active.size
+    if at is not None:
+        k = int(at)
+        if not 0 <= k < n:
+            raise IndexError(f"frame {k} is outside the {n} frames")
+        tk = np.float64(k) / float(fps)
+        w = np.float64(0.0)
+        if not active[k]:                              # in a pause: the run around frame k
+            before = np.flatnonzero(active[:k])
+            after = np.flatnonzero(active[k:])
+            a = int(before[-1]) + 1 if before.size else 0
+            b = k + int(after[0]) if after.size else n
+            w = _pause_weight(tk, a, b, n, fps=fps, config=config, start_at_rest=start_at_rest)
+        if start_at_rest:
+            w = np.maximum(w, _smoothstep(1.0 - tk / config.blend_in_s))
+        return float(w)
     w = np.zeros(n)
     t = np.arange(n) / float(fps)
     for a, b in _runs(~active):
-        span = slice(a, b)
-        if a == 0 and start_at_rest:
-            up = np.ones(b - a)                        # silent from the start: at rest already
-        else:
-            up = _smoothstep((t[span] - a / fps - config.delay_s) / config.rise_s)
-        if b == n:
-            down = np.ones(b - a)                      # runs to the end (or to all that is heard)
-        else:
-            down = _smoothstep((b / fps - t[span]) / config.lead_s)
-        w[span] = np.minimum(up, down)
+        w[a:b] = _pause_weight(t[a:b], a, b, n, fps=fps, config=config, start_at_rest=start_at_rest)
     if start_at_rest:
         first = _smoothstep(1.0 - t / config.blend_in_s)
         w = np.maximum(w, first)
     return w
+
+
+def _pause_weight(t, a: int, b: int, n: int, *, fps: float, config: RestConfig, start_at_rest: bool):
+    """Rest weights at times ``t`` (s) inside the pause of frames [a, b) of n."""
+    if a == 0 and start_at_rest:
+        up = np.ones_like(t)                           # silent from the start: at rest already
+    else:
+        up = _smoothstep((t - a / fps - config.delay_s) / config.rise_s)
+    if b == n:
+        down = np.ones_like(t)                         # runs to the end (or to all that is heard)
+    else:
+        down = _smoothstep((b / fps - t) / config.lead_s)
+    return np.minimum(up, down)
 
 
 def leave_rest_by(weight: float, previous: float, *, fps: float, config: RestConfig | None = None) -> float:

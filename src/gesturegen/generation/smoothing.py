@@ -292,15 +292,27 @@ def smooth_motion(x: np.ndarray, wrist_fn: WristFn, *, fps: float, threshold: fl
     if n_frames < 3:
         return (out, spikes) if return_spikes else out
 
-    p_raw = np.asarray(wrist_fn(x), dtype=np.float64)                     # (T, W, 3)
-    if p_raw.ndim != 3 or p_raw.shape[0] != n_frames or p_raw.shape[2] != 3:
-        raise ConfigError("wrist_fn", f"returned shape {p_raw.shape} for {n_frames} frames; "
-                          f"expected ({n_frames}, n_wrists, 3)")
+    w0, w1, w2 = FILTER_WEIGHTS
+    x_ahead = np.concatenate([x, x[-1:], x[-1:]])                         # (T + 2, C)
+
+    def filtered(t: int, stop: int) -> None:
+        """out[t:stop] as the filter makes them, none of them taken as a spike."""
+        for u in range(t, stop):
+            out[u] = (w0 * x[u] + w1 * (out[u - 1] + x_ahead[u + 1])
+                      + w2 * (out[u - 2] + x_ahead[u + 2]))
+
+    # the raw frames' wrists and the first run's filtered ones (below) in one call
+    first_stop = min(n_frames, 2 + RUN_FRAMES)
+    filtered(2, first_stop)
+    p_both = np.asarray(wrist_fn(np.concatenate([x, out[2:first_stop]])), dtype=np.float64)
+    n_both = n_frames + first_stop - 2
+    if p_both.ndim != 3 or p_both.shape[0] != n_both or p_both.shape[2] != 3:
+        raise ConfigError("wrist_fn", f"returned shape {p_both.shape} for {n_both} frames; "
+                          f"expected ({n_both}, n_wrists, 3)")
+    p_raw, pf_first = p_both[:n_frames], p_both[n_frames:]                 # (T, W, 3), (k, W, 3)
     p = p_raw.copy()                                                      # positions of out
     # wrist_acceleration(...) > threshold, tested on squared second differences (no sqrt, no fps²)
     limit2 = (threshold / (fps * fps)) ** 2
-    w0, w1, w2 = FILTER_WEIGHTS
-    x_ahead = np.concatenate([x, x[-1:], x[-1:]])                         # (T + 2, C)
     keep = (1.0 - SPIKE_RATIOS)[:, None]                                  # (9, 1)
     back = RECHECK_STEPS[:, None]                                         # (9, 1)
     slow_down = SLOW_DOWN[:, None]                                        # (11, 1)
@@ -344,14 +356,16 @@ def smooth_motion(x: np.ndarray, wrist_fn: WristFn, *, fps: float, threshold: fl
     # frames are taken up to the first that the algorithm would not simply filter (a spike, or
     # one the re-check pulls back); that frame goes through one_frame, and the next run starts
     # after it. Every taken frame is computed by the same expressions as one_frame's, so the
-    # result is the same, bit for bit; only the forward kinematics is batched.
+    # result is the same, bit for bit; only the forward kinematics is batched (the first run's with
+    # the raw frames' wrists, in one call).
     t = 2
     while t < n_frames:
         stop = min(n_frames, t + RUN_FRAMES)
-        for u in range(t, stop):
-            out[u] = (w0 * x[u] + w1 * (out[u - 1] + x_ahead[u + 1])
-                      + w2 * (out[u - 2] + x_ahead[u + 2]))
-        pf = np.asarray(wrist_fn(out[t:stop]), dtype=np.float64)          # (k, W, 3)
+        if t == 2:                                                        # computed above
+            pf = pf_first
+        else:
+            filtered(t, stop)
+            pf = np.asarray(wrist_fn(out[t:stop]), dtype=np.float64)      # (k, W, 3)
         taken = 0
         for u in range(t, stop):
             p_ext = 2.0 * p[u - 1] - p[u - 2]

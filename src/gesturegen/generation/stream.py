@@ -359,7 +359,7 @@ class GestureStream:
                 active = speech_activity(self._pitch_hz[start:end], self._intensity_db[start:end], fps=self.fps,
                                          config=cfg_r, reference=SpeechReference(0.0, self._level_db[t]))
                 w = rest_weight(active, fps=self.fps, config=cfg_r,
-                                start_at_rest=start == 0 and p.start_at_rest)[t - start]
+                                start_at_rest=start == 0 and p.start_at_rest, at=t - start)
                 weights[j] = self._rest_w = leave_rest_by(w, self._rest_w, fps=self.fps, config=cfg_r)
             self._n_paused += 1
         if p.retime:                      # each frame between its two neighbours, as retime() does

@@ -136,23 +136,49 @@ def matrix_to_euler(matrix: np.ndarray, order: str = "ZYX") -> np.ndarray:
     -------
     np.ndarray [shape=(..., 3)], degrees
     """
-    a, b, c = _check_order(order)
     m = np.asarray(matrix, dtype=np.float64)
+    return _euler_from_entries(lambda i, j: m[..., i, j], order)
+
+
+def _euler_from_entries(entry, order: str) -> np.ndarray:
+    """:func:`matrix_to_euler` reading only the entries it needs, ``entry(i, j)`` -> (...,)."""
+    a, b, c = _check_order(order)
     # Parity of the axis permutation: +1 for the cyclic orders XYZ, YZX, ZXY.
     s = 1.0 if (b - a) % 3 == 1 else -1.0
     # For R = R_a(t0) R_b(t1) R_c(t2): R[a, c] = s sin(t1),
     # R[b, c] = -s sin(t0) cos(t1), R[c, c] = cos(t0) cos(t1),
     # R[a, b] = -s cos(t1) sin(t2), R[a, a] = cos(t1) cos(t2).
-    t1 = np.arcsin(np.clip(s * m[..., a, c], -1.0, 1.0))
-    t0 = np.arctan2(-s * m[..., b, c], m[..., c, c])
-    t2 = np.arctan2(-s * m[..., a, b], m[..., a, a])
-    cos_t1 = np.sqrt(m[..., a, a] ** 2 + m[..., a, b] ** 2)
+    m_aa, m_ab = entry(a, a), entry(a, b)
+    t1 = np.arcsin(np.clip(s * entry(a, c), -1.0, 1.0))
+    t0 = np.arctan2(-s * entry(b, c), entry(c, c))
+    t2 = np.arctan2(-s * m_ab, m_aa)
+    cos_t1 = np.sqrt(m_aa ** 2 + m_ab ** 2)
     locked = cos_t1 < _GIMBAL_EPS
     if np.any(locked):
         # With t2 = 0, R = R_a(t0) R_b(t1): R[c, b] = s sin(t0), R[b, b] = cos(t0).
-        t0 = np.where(locked, np.arctan2(s * m[..., c, b], m[..., b, b]), t0)
+        t0 = np.where(locked, np.arctan2(s * entry(c, b), entry(b, b)), t0)
         t2 = np.where(locked, 0.0, t2)
     return np.rad2deg(np.stack([t0, t1, t2], axis=-1))
+
+
+# The rotation matrix of a unit quaternion (w, x, y, z), entry by entry.
+_QUATERNION_ENTRIES = {
+    (0, 0): lambda w, x, y, z: 1 - 2 * (y * y + z * z),
+    (0, 1): lambda w, x, y, z: 2 * (x * y - w * z),
+    (0, 2): lambda w, x, y, z: 2 * (x * z + w * y),
+    (1, 0): lambda w, x, y, z: 2 * (x * y + w * z),
+    (1, 1): lambda w, x, y, z: 1 - 2 * (x * x + z * z),
+    (1, 2): lambda w, x, y, z: 2 * (y * z - w * x),
+    (2, 0): lambda w, x, y, z: 2 * (x * z - w * y),
+    (2, 1): lambda w, x, y, z: 2 * (y * z + w * x),
+    (2, 2): lambda w, x, y, z: 1 - 2 * (x * x + y * y),
+}
+
+
+def _unit_quaternion(quat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    q = np.asarray(quat, dtype=np.float64)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return q[..., 0], q[..., 1], q[..., 2], q[..., 3]
 
 
 def quaternion_to_matrix(quat: np.ndarray) -> np.ndarray:
@@ -166,19 +192,10 @@ def quaternion_to_matrix(quat: np.ndarray) -> np.ndarray:
     -------
     np.ndarray [shape=(..., 3, 3)]
     """
-    q = np.asarray(quat, dtype=np.float64)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    out = np.empty(q.shape[:-1] + (3, 3))
-    out[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    out[..., 0, 1] = 2 * (x * y - w * z)
-    out[..., 0, 2] = 2 * (x * z + w * y)
-    out[..., 1, 0] = 2 * (x * y + w * z)
-    out[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    out[..., 1, 2] = 2 * (y * z - w * x)
-    out[..., 2, 0] = 2 * (x * z - w * y)
-    out[..., 2, 1] = 2 * (y * z + w * x)
-    out[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    wxyz = _unit_quaternion(quat)
+    out = np.empty(wxyz[0].shape + (3, 3))
+    for (i, j), f in _QUATERNION_ENTRIES.items():
+        out[..., i, j] = f(*wxyz)
     return out
 
 
@@ -292,7 +309,8 @@ def euler_to_quaternion(euler_deg: np.ndarray, order: str = "ZYX") -> np.ndarray
 
 def quaternion_to_euler(quat: np.ndarray, order: str = "ZYX") -> np.ndarray:
     """Quaternions ``(w, x, y, z)`` to Euler angles (degrees, BVH order), shape (..., 3)."""
-    return matrix_to_euler(quaternion_to_matrix(quat), order)
+    wxyz = _unit_quaternion(quat)       # only the matrix entries the angles need
+    return _euler_from_entries(lambda i, j: _QUATERNION_ENTRIES[i, j](*wxyz), order)
 
 
 def euler_to_exp_map(euler_deg: np.ndarray, order: str = "ZYX") -> np.ndarray:
@@ -302,7 +320,7 @@ def euler_to_exp_map(euler_deg: np.ndarray, order: str = "ZYX") -> np.ndarray:
 
 def exp_map_to_euler(expmap: np.ndarray, order: str = "ZYX") -> np.ndarray:
     """Exponential maps (radians) to Euler angles (degrees, BVH order), shape (..., 3)."""
-    return matrix_to_euler(exp_map_to_matrix(expmap), order)
+    return quaternion_to_euler(exp_map_to_quaternion(expmap), order)
 
 
 def other_euler(euler_deg: np.ndarray) -> np.ndarray:
