@@ -366,17 +366,17 @@ def smooth_motion(x: np.ndarray, wrist_fn: WristFn, *, fps: float, threshold: fl
         else:
             filtered(t, stop)
             pf = np.asarray(wrist_fn(out[t:stop]), dtype=np.float64)      # (k, W, 3)
-        taken = 0
-        for u in range(t, stop):
-            p_ext = 2.0 * p[u - 1] - p[u - 2]
-            d = p_raw[u] - p_ext
-            if (d * d).sum(axis=-1).max() > limit2:
-                break                                                     # a spike
-            df = pf[u - t] - p_ext
-            if recheck and (df * df).sum(axis=-1).max() > limit2:
-                break                                                     # pulled back
-            p[u] = pf[u - t]
-            taken += 1
+        # every frame of the run checked at once, as if the ones before it were all taken (they
+        # are, up to the first that fails: a spike, or one the re-check pulls back)
+        ps = np.concatenate([p[t - 2:t], pf])                             # (k + 2, W, 3)
+        p_ext = 2.0 * ps[1:-1] - ps[:-2]
+        d = p_raw[t:stop] - p_ext
+        fails = (d * d).sum(axis=-1).max(axis=-1) > limit2
+        if recheck:
+            df = pf - p_ext
+            fails |= (df * df).sum(axis=-1).max(axis=-1) > limit2
+        taken = int(np.argmax(fails)) if fails.any() else stop - t
+        p[t:t + taken] = pf[:taken]
         t += taken
         if t < stop:                                                      # the frame that stopped the run
             one_frame(t)
