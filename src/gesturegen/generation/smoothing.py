@@ -339,8 +339,7 @@ def smooth_motion(x: np.ndarray, wrist_fn: WristFn, *, fps: float, threshold: fl
                 out[t], p[t] = slow[k], ps[k]
             spikes[t] = True
         else:
-            out[t] = (w0 * x[t] + w1 * (out[t - 1] + x_ahead[t + 1])
-                      + w2 * (out[t - 2] + x_ahead[t + 2]))
+            filtered(t, t + 1)
             p[t] = wrist_fn(out[t])
             d = p[t] - p_ext
             if recheck and (d * d).sum(axis=-1).max() > limit2:
@@ -355,9 +354,9 @@ def smooth_motion(x: np.ndarray, wrist_fn: WristFn, *, fps: float, threshold: fl
     # as if none of them were a spike, their wrists in one forward-kinematics call, and the
     # frames are taken up to the first that the algorithm would not simply filter (a spike, or
     # one the re-check pulls back); that frame goes through one_frame, and the next run starts
-    # after it. Every taken frame is computed by the same expressions as one_frame's, so the
-    # result is the same, bit for bit; only the forward kinematics is batched (the first run's with
-    # the raw frames' wrists, in one call).
+    # after it. Every taken frame is computed by the same expressions as one_frame's (`filtered`
+    # and the same threshold tests), so the result is the same, bit for bit; only the forward
+    # kinematics is batched (the first run's with the raw frames' wrists, in one call).
     t = 2
     while t < n_frames:
         stop = min(n_frames, t + RUN_FRAMES)
