@@ -229,3 +229,56 @@ class ArmSpace:
                    representation=meta["representation"], wrist_joints=tuple(meta["wrist_joints"]),
                    max_wrist_accel=float(meta["max_wrist_accel"]), rest_arms=arrays.get("rest_arms"),
                    rest_height=meta.get("rest_height"))
+
+
+class ArmSpaceFields:
+    """The :class:`ArmSpace` facts of an object that carries one as ``arm_space``, read through
+    properties of the same names (``corpus.mean``, ``model.normalise(...)``, ...): a corpus and
+    a model both expose them, and both hold them in their arm space only."""
+
+    arm_space: ArmSpace
+
+    @property
+    def skeleton(self) -> Skeleton:
+        return self.arm_space.skeleton
+
+    @property
+    def channel_index(self) -> np.ndarray:
+        return self.arm_space.channel_index
+
+    @property
+    def neutral_pose(self) -> np.ndarray:
+        return self.arm_space.neutral_pose
+
+    @property
+    def mean(self) -> np.ndarray:
+        return self.arm_space.mean
+
+    @property
+    def std(self) -> np.ndarray:
+        return self.arm_space.std
+
+    @property
+    def max_wrist_accel(self) -> float:
+        return self.arm_space.max_wrist_accel
+
+    @property
+    def wrist_joints(self) -> tuple[str, str]:
+        return self.arm_space.wrist_joints
+
+    @property
+    def channel_names(self) -> list[str]:
+        return self.arm_space.channel_names
+
+    @property
+    def codec(self) -> ArmCodec:
+        """Arm channels (degrees) <-> the features the stack models (the arm space's codec)."""
+        return self.arm_space.codec
+
+    def normalise(self, features: np.ndarray) -> np.ndarray:
+        """Arm features (..., D) (see :attr:`codec`) -> z-scored."""
+        return self.arm_space.normalise(features)
+
+    def denormalise(self, z: np.ndarray) -> np.ndarray:
+        """z-scored (..., D) -> arm features (see :attr:`codec`)."""
+        return self.arm_space.denormalise(z)

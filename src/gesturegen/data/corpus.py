@@ -36,10 +36,8 @@ import numpy as np
 
 from .._folder import read_folder, write_folder
 from ..errors import CorpusError
-from ..motion.types import Skeleton
-from .armspace import ArmSpace
+from .armspace import ArmSpace, ArmSpaceFields
 from .labels import LabelLayout
-from .representation import ArmCodec
 from .takes import DEFAULT_STYLE
 
 FORMAT = "gesturegen-corpus"
@@ -96,13 +94,13 @@ class Recording:
 
 
 @dataclass(frozen=True, eq=False)
-class Corpus:
+class Corpus(ArmSpaceFields):
     """A prepared corpus (see the module docstring for the arrays).
 
     The arm space's facts (``skeleton``, ``channel_index``, ``neutral_pose``, ``mean``,
     ``std``, ``max_wrist_accel``, ``wrist_joints``, ``codec``, ``channel_names``,
-    :meth:`normalise`, :meth:`denormalise`) are read through properties of the same names;
-    they live in :attr:`arm_space` only.
+    :meth:`normalise`, :meth:`denormalise`) are read through properties of the same names
+    (:class:`~gesturegen.data.armspace.ArmSpaceFields`); they live in :attr:`arm_space` only.
     """
 
     fps: float
@@ -113,53 +111,10 @@ class Corpus:
     config: dict = field(default_factory=dict)   # resolved preparation settings (prosody, threshold…)
 
     # ------------------------------------------------------------------ the arm space
-    @property
-    def skeleton(self) -> Skeleton:
-        return self.arm_space.skeleton
-
-    @property
-    def channel_index(self) -> np.ndarray:
-        return self.arm_space.channel_index
-
-    @property
-    def neutral_pose(self) -> np.ndarray:
-        return self.arm_space.neutral_pose
-
-    @property
-    def mean(self) -> np.ndarray:
-        return self.arm_space.mean
-
-    @property
-    def std(self) -> np.ndarray:
-        return self.arm_space.std
-
-    @property
-    def max_wrist_accel(self) -> float:
-        return self.arm_space.max_wrist_accel
-
-    @property
-    def wrist_joints(self) -> tuple[str, str]:
-        return self.arm_space.wrist_joints
-
-    @property
-    def channel_names(self) -> list[str]:
-        return self.arm_space.channel_names
-
-    @property
-    def codec(self) -> ArmCodec:
-        """The :class:`~gesturegen.data.representation.ArmCodec` of the arm features."""
-        return self.arm_space.codec
-
     def arm_degrees(self, features: np.ndarray) -> np.ndarray:
         """Arm features (n, D) -> the arm channels ``channel_index`` (n, C) in degrees, the first
         frame nearest the neutral pose."""
         return self.arm_space.decode(features)
-
-    def normalise(self, motion: np.ndarray) -> np.ndarray:
-        return self.arm_space.normalise(motion)
-
-    def denormalise(self, z: np.ndarray) -> np.ndarray:
-        return self.arm_space.denormalise(z)
 
     # ------------------------------------------------------------------ labels and styles
     @property

@@ -24,9 +24,8 @@ import numpy as np
 from .._folder import read_folder, write_folder
 from .._version import __version__
 from ..data.armspace import ARRAYS as ARM_ARRAYS
-from ..data.armspace import ArmSpace
+from ..data.armspace import ArmSpace, ArmSpaceFields
 from ..data.labels import LabelLayout, unknown_style_message
-from ..data.representation import ArmCodec
 from ..data.summary import motion_reference
 from ..data.takes import DEFAULT_STYLE, style_from_name
 from ..errors import ConfigError, ModelError
@@ -48,7 +47,7 @@ _POOL_ARRAYS = ("correlations", "prosody", "pool_style")
 OUTPUT_FPS = 30.0
 
 
-class GestureModel:
+class GestureModel(ArmSpaceFields):
     """A trained HFCRBM with the corpus facts generation needs.
 
     Attributes
@@ -60,7 +59,7 @@ class GestureModel:
         Skeleton, arm channels, neutral pose, z-score statistics, codec, wrist joints and the
         smoothing threshold (:class:`~gesturegen.data.armspace.ArmSpace`). Its fields are also
         read through properties of the same names (``model.channel_index``, ``model.mean``,
-        ``model.normalise(...)``, …).
+        ``model.normalise(...)``, …; :class:`~gesturegen.data.armspace.ArmSpaceFields`).
     label_layout : LabelLayout
         The label columns (:class:`~gesturegen.data.labels.LabelLayout`); its ``styles`` are
         the model's.
@@ -204,52 +203,6 @@ class GestureModel:
         if keep.all():
             return self.correlations, self.prosody
         return self.correlations[keep], None if self.prosody is None else self.prosody[keep]
-
-    # ------------------------------------------------------------------ the arm space
-    @property
-    def skeleton(self) -> Skeleton:
-        return self.arm_space.skeleton
-
-    @property
-    def channel_index(self) -> np.ndarray:
-        return self.arm_space.channel_index
-
-    @property
-    def neutral_pose(self) -> np.ndarray:
-        return self.arm_space.neutral_pose
-
-    @property
-    def mean(self) -> np.ndarray:
-        return self.arm_space.mean
-
-    @property
-    def std(self) -> np.ndarray:
-        return self.arm_space.std
-
-    @property
-    def max_wrist_accel(self) -> float:
-        return self.arm_space.max_wrist_accel
-
-    @property
-    def wrist_joints(self) -> tuple[str, str]:
-        return self.arm_space.wrist_joints
-
-    @property
-    def channel_names(self) -> list[str]:
-        return self.arm_space.channel_names
-
-    @property
-    def codec(self) -> ArmCodec:
-        """Arm channels (degrees) <-> the features the stack models (the arm space's codec)."""
-        return self.arm_space.codec
-
-    def normalise(self, motion: np.ndarray) -> np.ndarray:
-        """Arm features (..., C) (see :attr:`codec`) -> z-scored."""
-        return self.arm_space.normalise(motion)
-
-    def denormalise(self, z: np.ndarray) -> np.ndarray:
-        """z-scored (..., C) -> arm features (see :attr:`codec`)."""
-        return self.arm_space.denormalise(z)
 
     # ------------------------------------------------------------------ convenience
     @property
