@@ -71,9 +71,11 @@ PIECE_S = 0.1
 BLOCK_S = 0.1
 # Audio before each block that Praat sees by default. On 60 s of ZEGGS and BEAT2 speech and
 # the example speech, the windows agree with Praat on the whole sound alike from 0.05 s to
-# 0.25 s of context (voicing on 97-99 % of frames, median level difference 0.03 dB) and much
-# worse with none (65-77 %); Praat's cost grows with the window (docs/design "Speed").
-CONTEXT_S = 0.1
+# 0.25 s of context (voicing on 97-99 % of frames, median level difference 0.03-0.04 dB) and
+# much worse with none (65-77 %); Praat's cost grows with the window, so the shortest of
+# those (docs/design "Speed"). It still holds the analysis windows of the block's first frame
+# (pitch 0.02 s, intensity 0.032 s either side).
+CONTEXT_S = 0.05
 
 class GestureStream:
     """Generate arm gestures for speech that arrives piece by piece.
