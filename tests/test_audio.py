@@ -176,3 +176,36 @@ def test_integer_pcm_arrays_are_scaled_as_the_files_are_read(tmp_path, subtype, 
     from_array, _ = as_mono(raw.astype(dtype), sr=SR)
     np.testing.assert_allclose(from_array, from_file, atol=1e-7)
     assert 0.45 < np.abs(from_array).max() < 0.55           # the 0.5 tone, not thousands
+
+
+needs_mp3 = pytest.mark.skipif("MP3" not in sf.available_formats(), reason="this libsndfile has no MP3")
+
+
+@needs_mp3
+def test_mp3_reads_back_close(tmp_path):
+    # MP3 is lossy and its decoder adds a delay: compare at the best shift within 50 ms.
+    x = _tone(SR)
+    path = tmp_path / "tone.mp3"
+    sf.write(path, x, SR, format="MP3")
+    y, sr = load_audio(path)
+    assert sr == SR and y.dtype == np.float32 and y.ndim == 1
+    assert abs(y.shape[0] - x.shape[0]) <= SR // 10
+    n = min(x.shape[0], y.shape[0]) - SR // 20
+    rel = min(np.sqrt(np.mean((y[s:s + n] - x[:n]) ** 2) / np.mean(x[:n] ** 2)) for s in range(SR // 20))
+    assert rel < 0.1
+
+
+@needs_mp3
+def test_folders_and_corpora_find_mp3_speech(tmp_path):
+    from _synthetic_pairs import _write_pair
+
+    from gesturegen.data.takes import find_pairs
+    from gesturegen.generation.files import find_speech
+
+    d = tmp_path / "data"
+    _write_pair(d, "take1", suffix=".mp3")
+    assert [p.name for p in find_speech([d])] == ["take1.mp3"]
+    pairs = find_pairs(d)
+    assert [(p.name, p.audio.suffix) for p in pairs] == [("take1", ".mp3")]
+    y, sr = load_audio(pairs[0].audio)
+    assert y.shape[0] > sr                  # the take's whole speech, decoded

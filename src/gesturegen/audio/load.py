@@ -1,7 +1,8 @@
 """Reading speech: any file soundfile (libsndfile) reads, as float32 mono at its own rate.
 
-WAV (8/16/24/32-bit integer, 32/64-bit float), FLAC, OGG/Vorbis and the other formats of
-libsndfile are read through ``soundfile``; integer samples are scaled to [-1, 1) by
+WAV (8/16/24/32-bit integer, 32/64-bit float), FLAC, OGG/Vorbis, MP3 (libsndfile 1.1 or later,
+which soundfile's wheels bundle) and the other formats of libsndfile are read through
+``soundfile``; integer samples are scaled to [-1, 1) by
 soundfile, several channels are mixed down by averaging. The sample rate is kept as it
 is: Praat analyses any rate, so nothing is resampled here.
 """
@@ -16,7 +17,11 @@ import soundfile as sf
 
 from ..errors import AudioError
 
-__all__ = ["load_audio", "as_mono"]
+__all__ = ["AUDIO_SUFFIXES", "load_audio", "as_mono"]
+
+# The speech files a folder is searched for, in the order a recording's stem prefers them
+# when it has several; load_audio reads any other format libsndfile knows as well.
+AUDIO_SUFFIXES = (".wav", ".flac", ".ogg", ".mp3")
 
 
 def as_mono(samples, *, sr, name: str | os.PathLike | None = None) -> tuple[np.ndarray, int]:
@@ -83,8 +88,8 @@ def load_audio(path: str | os.PathLike) -> tuple[np.ndarray, int]:
     Parameters
     ----------
     path : str or os.PathLike
-        A WAV (8/16/24/32-bit integer or 32/64-bit float), FLAC or OGG file, or any other
-        format libsndfile reads. Several channels are mixed down by averaging.
+        A WAV (8/16/24/32-bit integer or 32/64-bit float), FLAC, OGG or MP3 file, or any
+        other format libsndfile reads. Several channels are mixed down by averaging.
 
     Returns
     -------
@@ -108,9 +113,9 @@ def load_audio(path: str | os.PathLike) -> tuple[np.ndarray, int]:
         data, sr = sf.read(path, dtype="float64", always_2d=True)
     except sf.LibsndfileError as exc:
         raise AudioError(path, f"not a readable audio file ({exc.error_string}); "
-                               "expected WAV, FLAC or OGG") from None
+                               "expected WAV, FLAC, OGG or MP3") from None
     except (RuntimeError, TypeError, ValueError) as exc:
-        raise AudioError(path, f"not a readable audio file ({exc}); expected WAV, FLAC or OGG") from None
+        raise AudioError(path, f"not a readable audio file ({exc}); expected WAV, FLAC, OGG or MP3") from None
     except OSError as exc:
         raise AudioError(path, f"cannot read: {exc.strerror or exc}") from None
     return as_mono(data, sr=sr, name=path)

@@ -21,7 +21,7 @@ def register(sub) -> None:
                     "speed turned half the clip round as the mismatched reference), how the arms slow "
                     "down and come to rest in pauses, how often a wrist is above the head, and the "
                     "wrist-speed mean and spread. Prints a Markdown table.")
-    p.add_argument("speech", nargs="+", help="speech files (WAV, FLAC, OGG) or folders of them")
+    p.add_argument("speech", nargs="+", help="speech files (WAV, FLAC, OGG, MP3) or folders of them")
     p.add_argument("--model", default=None, help="model folder (default: the shipped model)")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], metavar="N",
                    help="generation seeds (default 0 1 2)")

@@ -53,7 +53,7 @@ def register(sub) -> None:
                                    "manifest listing files), -o is a folder that gets <stem>.bvh (and "
                                    "<stem>.mp4 with --video), using every core or a Dask cluster; a bad "
                                    "file is reported and the others are still written.")
-    p.add_argument("speech", nargs="+", help="speech files (WAV, FLAC, OGG), folders of them, or .txt "
+    p.add_argument("speech", nargs="+", help="speech files (WAV, FLAC, OGG, MP3), folders of them, or .txt "
                                              "manifests (one path per line)")
     p.add_argument("-o", "--output", required=True, help="BVH file (one input) or folder (several)")
     p.add_argument("--model", help="model folder (default: the shipped model)")

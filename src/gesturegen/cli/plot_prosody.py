@@ -12,7 +12,7 @@ def register(sub) -> None:
         help="plot pitch, intensity and (with --bvh) wrist speed over time to a PNG",
         description="Plot the Praat pitch (Hz) and intensity (dB) of SPEECH and, with --bvh, "
                     "the summed speed of both wrists of the motion (cm/s), on one time axis.")
-    p.add_argument("speech", metavar="SPEECH", help="speech audio (WAV, FLAC, OGG)")
+    p.add_argument("speech", metavar="SPEECH", help="speech audio (WAV, FLAC, OGG, MP3)")
     p.add_argument("--bvh", metavar="MOTION.bvh", default=None,
                    help="motion recorded with the speech: adds the wrist-speed panel")
     p.add_argument("-o", "--output", metavar="OUT.png", required=True, help="the PNG to write")

@@ -17,7 +17,7 @@ def register(sub) -> None:
     p = sub.add_parser(
         "prepare", help="pair BVH + speech files, extract gesture segments and labels into a corpus",
         description="Pair every *.bvh under the folders given (and every BVH file given) with the "
-                    ".wav/.flac/.ogg of the same stem, hold out the end of every take with speech, keep "
+                    ".wav/.flac/.ogg/.mp3 of the same stem, hold out the end of every take with speech, keep "
                     "the arm channels of gesture segments (wrist height above a threshold, runs of at "
                     "least --min-segment-s; or every frame with --whole-takes), compute the label "
                     "vectors (with a style one-hot when the takes have several styles) and write the "

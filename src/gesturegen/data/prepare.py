@@ -3,7 +3,7 @@
 The steps follow Chiu & Marsella, section 3 ("Data processing") and docs/design:
 
 1. find the takes (:mod:`gesturegen.data.takes`): every ``*.bvh`` of the inputs with the
-   audio file of the same stem (``.wav``, ``.flac``, ``.ogg``), the ``motion_only`` BVHs
+   audio file of the same stem (``.wav``, ``.flac``, ``.ogg``, ``.mp3``), the ``motion_only`` BVHs
    without speech, each take's style and the take it mirrors; unpaired files are reported;
 2. resample the motion to the model frame rate (:mod:`gesturegen.data.resample`), trim
    motion and audio to their common length, unwrap the Euler channels over time;
@@ -252,7 +252,7 @@ def build_corpus(data, *, motion_only=(), takes=None, segments: str = "gesture",
     Parameters
     ----------
     data : path or sequence of paths
-        Folders searched recursively for ``*.bvh`` + same-stem ``.wav``/``.flac``/``.ogg``,
+        Folders searched recursively for ``*.bvh`` + same-stem ``.wav``/``.flac``/``.ogg``/``.mp3``,
         and BVH files (paired with the audio of the same stem beside them).
     motion_only : sequence of paths
         Folders (every BVH under them) and BVH files of motion without speech: they train

@@ -5,7 +5,7 @@ BVH file alone (a motion-only take, which trains only what needs no speech). doc
 ("Takes and styles") gives the rules implemented here:
 
 * inputs are folders (searched recursively) and BVH files; a BVH pairs with the audio file
-  of the same stem (``.wav``, ``.flac``, ``.ogg``) in its folder, or, in a folder, wherever
+  of the same stem (``.wav``, ``.flac``, ``.ogg``, ``.mp3``) in its folder, or, in a folder, wherever
   the stem occurs once; ``--motion-only`` folders and files give motion-only takes;
 * a take's **style** comes from a take map (:func:`read_take_map`), else from the ZEGGS name
   pattern ``NNN_Style_...`` (``067_Speech_2_x_1_0`` -> ``Speech``), else the map's default
@@ -44,10 +44,10 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..audio.load import AUDIO_SUFFIXES
 from ..errors import CorpusError
 from .segments import names_recording
 
-AUDIO_SUFFIXES = (".wav", ".flac", ".ogg")      # preference order when a stem has several
 DEFAULT_STYLE = "default"
 MIRROR_MARK = "_mirror_"
 # ZEGGS take names: number, style, index, then the rest ("067_Speech_2_x_1_0")

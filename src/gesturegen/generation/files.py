@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .._atomic import atomic_open
+from ..audio.load import AUDIO_SUFFIXES
 from ..errors import ConfigError, GestureGenError
 from ..motion.bvh import format_bvh
 from .generate import generate_batch
@@ -28,8 +29,6 @@ from .pool import BATCH_SIZE, audio_seconds, map_batches, plan_batches
 __all__ = ["AUDIO_SUFFIXES", "FileJob", "FileResult", "files_task", "file_batches", "write_result",
            "generate_files", "read_manifest", "find_speech"]
 
-# The sound files a folder input is searched for (what load_audio reads: libsndfile's formats).
-AUDIO_SUFFIXES = (".wav", ".flac", ".ogg")
 
 
 @dataclass(frozen=True)
