@@ -179,7 +179,7 @@ def test_cli_takes_folders_and_manifests_and_writes_the_good_files(model, speech
     out, err = capsys.readouterr()
     assert rc == 2
     assert err.splitlines() == [f"error: {speech_dir / 'broken.wav'}: not a readable audio file "
-                                "(Format not recognised.); expected WAV, FLAC or OGG"]
+                                "(Format not recognised.); expected WAV, FLAC, OGG or MP3"]
     assert (tmp_path / "f" / "line1.bvh").read_bytes() == (tmp_path / "m" / "line1.bvh").read_bytes()
     # one input: the options for many are refused; an empty manifest is an error
     assert main(["generate", str(speech_dir / "line1.wav"), "-o", str(tmp_path / "x.bvh"), "--workers", "2"]) == 2
