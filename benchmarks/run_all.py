@@ -273,8 +273,8 @@ def step_generate(model_dir: Path | None, reps: int) -> tuple[dict, list[dict]]:
         if int(k) != r["gibbs_steps"]:
             name = f"  loop per frame, {k} Gibbs step{'s' if int(k) != 1 else ''}"
             rows.append(_row(name, median=v["ms_per_frame"] / 1e3, n=r["reps"],
-                             note=f"{v['loop_realtime_factor']:.0f}x real time; calmer motion than "
-                                  f"{r['gibbs_steps']} steps (docs/model-selection.md)"))
+                             note=f"{v['loop_realtime_factor']:.0f}x real time; the motion at other step "
+                                  "counts: docs/model-selection.md, \"Gibbs steps per frame\""))
     return r, rows
 
 
