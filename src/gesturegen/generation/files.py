@@ -30,7 +30,6 @@ __all__ = ["AUDIO_SUFFIXES", "FileJob", "FileResult", "files_task", "file_batche
            "generate_files", "read_manifest", "find_speech"]
 
 
-
 @dataclass(frozen=True)
 class FileJob:
     """One input and its outputs.

@@ -77,6 +77,7 @@ BLOCK_S = 0.1
 # (pitch 0.02 s, intensity 0.032 s either side).
 CONTEXT_S = 0.05
 
+
 class GestureStream:
     """Generate arm gestures for speech that arrives piece by piece.
 
