@@ -97,8 +97,15 @@
     say("");
     drawPicks();
     // Keep keyboard focus on the page: the next free figure, or "save" once all are ranked.
-    if (picks.length === POSITIONS.length) $("submit").focus();
+    if (picks.length === POSITIONS.length) focusSave();
     else document.querySelector(".pick:not(:disabled)").focus();
+  }
+
+  function focusSave() {
+    // A disabled button cannot take the focus, and the figure just picked is disabled now:
+    // until the clip has played, leave the focus on the page, where Enter says why it waits.
+    if ($("submit").disabled) document.activeElement.blur();
+    else $("submit").focus();
   }
 
   function undo() {
@@ -113,7 +120,7 @@
     watched = true;
     if ($("message").textContent === WATCH_FIRST) say("");
     drawPicks();
-    if (picks.length === POSITIONS.length) $("submit").focus();
+    if (picks.length === POSITIONS.length) focusSave();
   }
 
   async function submit() {
@@ -165,8 +172,9 @@
     else if (key === "BACKSPACE") { ev.preventDefault(); undo(); }
     else if (key === "P") { ev.preventDefault(); play(); }
     else if (key === "ENTER") {
-      // Enter on a focused button presses that button; elsewhere it saves.
-      if (ev.target instanceof HTMLButtonElement) return;
+      // Enter on a focused button presses that button; elsewhere (or on one that was just
+      // disabled, which the browser may not have let go of yet) it saves.
+      if (ev.target instanceof HTMLButtonElement && !ev.target.disabled) return;
       ev.preventDefault();
       submit();
     }
