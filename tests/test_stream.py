@@ -205,6 +205,27 @@ def test_frames_leave_no_later_than_the_stated_delay(model, hello):
         assert st.frames_emitted <= int(np.floor(heard / sr * model.fps)) + 1
 
 
+def test_praats_window_holds_the_analysis_windows_of_the_model_settings(model, hello):
+    """0.05 s either side of a block by default; settings with longer analysis windows (a
+    50 Hz intensity minimum pitch: 6.4 / 50 = 0.128 s) get half the longest window, and the
+    stream still gives every frame; values given are kept."""
+    import copy
+
+    x, sr = hello
+    st = GestureStream(model, sr=sr, seed=0)
+    assert (st.context_s, st.margin_s) == (0.05, 0.05)
+    low = copy.copy(model)
+    low.corpus_config = {**model.corpus_config,
+                         "prosody": {**model.corpus_config.get("prosody", {}), "intensity_min_pitch_hz": 50.0}}
+    wide = GestureStream(low, sr=sr, seed=0)
+    assert wide.context_s == pytest.approx(0.064) and wide.margin_s == pytest.approx(0.064)
+    assert wide.delay_s == pytest.approx(st.delay_s + 0.014)
+    out, _ = _stream(low, x[:sr], sr, list(range(1600, sr, 1600)), seed=0)
+    assert out.shape[0] == round(model.fps) and np.all(np.isfinite(out))
+    given = GestureStream(low, sr=sr, seed=0, context_s=0.2, margin_s=0.0)
+    assert (given.context_s, given.margin_s) == (0.2, 0.0)
+
+
 def test_stream_errors(model, hello):
     x, sr = hello
     with pytest.raises(ConfigError, match="ahead"):

@@ -74,8 +74,12 @@ BLOCK_S = 0.1
 # 0.25 s of context (voicing on 97-99 % of frames, median level difference 0.03-0.04 dB) and
 # much worse with none (65-77 %); Praat's cost grows with the window, so the shortest of
 # those (docs/design "Speed"). It still holds the analysis windows of the block's first frame
-# (pitch 0.02 s, intensity 0.032 s either side).
+# (pitch 0.02 s, intensity 0.032 s either side); a model whose Praat settings need longer
+# windows gets half its longest window instead.
 CONTEXT_S = 0.05
+# Audio after each block's last frame that Praat sees by default (with 0.03 s the last frame's
+# intensity window overruns it), or half the longest analysis window where that is more.
+MARGIN_S = 0.05
 
 
 class GestureStream:
@@ -105,8 +109,11 @@ class GestureStream:
     block_frames : int, optional
         Frames of prosody computed per Praat call; default about ``BLOCK_S`` (0.1 s) of
         frames: 3 at 30 fps, 2 at 15 fps.
-    context_s, margin_s : float
-        Audio before and after each block that Praat sees.
+    context_s, margin_s : float, optional
+        Audio before and after each block that Praat sees; default ``CONTEXT_S`` and
+        ``MARGIN_S`` (0.05 s), or half the longest of Praat's analysis windows for the model's
+        prosody settings where that is longer, so that the windows of every frame of a block
+        lie inside the audio given to Praat. Both are kept as attributes.
 
     Examples
     --------
@@ -118,7 +125,7 @@ class GestureStream:
 
     def __init__(self, model, *, sr: int, seed=None, correlation="random", initial_pose=None,
                  gibbs_steps: int = GIBBS_STEPS, smooth: bool | str = True, block_frames: int | None = None,
-                 context_s: float = CONTEXT_S, margin_s: float = 0.05, style: str | None = None,
+                 context_s: float | None = None, margin_s: float | None = None, style: str | None = None,
                  retime: bool = True, rest: bool | None = None, emphasis: bool = True):
         if isinstance(sr, bool) or not isinstance(sr, (int, np.integer)) or sr <= 0:
             raise ConfigError("sr", f"must be a positive whole number of samples per second, got {sr!r}")
@@ -127,6 +134,8 @@ class GestureStream:
         if isinstance(block_frames, bool) or not isinstance(block_frames, (int, np.integer)) or block_frames < 1:
             raise ConfigError("block_frames", f"must be a whole number >= 1, got {block_frames!r}")
         for key, v in (("context_s", context_s), ("margin_s", margin_s)):
+            if v is None:
+                continue
             if not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(v) or v < 0:
                 raise ConfigError(key, f"must be a number of seconds >= 0, got {v!r}")
         self.model = model
@@ -140,9 +149,10 @@ class GestureStream:
         self._retimer = Retimer(fps=self.fps, config=self._pauses.retime_config)
         self._emphasiser = Emphasiser(fps=self.fps, config=self._pauses.emphasis_config)
         self._block = int(block_frames)
-        self._context_s = float(context_s)
-        self._margin_s = float(margin_s)
         self._prosody_cfg = ProsodyConfig.from_dict(model.corpus_config.get("prosody", {}))
+        half_window = min_duration_s(self._prosody_cfg) / 2
+        self.context_s = max(CONTEXT_S, half_window) if context_s is None else float(context_s)
+        self.margin_s = max(MARGIN_S, half_window) if margin_s is None else float(margin_s)
         # the relative normalisation's reference: the voice heard so far (causal)
         self._reference = RunningReference()
         self._w = int(model.label_window)
@@ -185,7 +195,7 @@ class GestureStream:
     def delay_s(self) -> float:
         """How far past a frame's time the audio must reach before the frame can leave."""
         frames = (self._block - 1) + self._w + (2 if self._smooth else 0)
-        return frames / self.fps + self._margin_s
+        return frames / self.fps + self.margin_s
 
     @property
     def frames_emitted(self) -> int:
@@ -246,8 +256,8 @@ class GestureStream:
             if k1 <= k0:
                 break
             # the window depends on the block only: context before it, margin after its last frame
-            left = max(0, int(math.floor((k0 / self.fps - self._context_s) * self.sr)))
-            right = max(int(math.ceil(((k1 - 1) / self.fps + self._margin_s) * self.sr)), left + need)
+            left = max(0, int(math.floor((k0 / self.fps - self.context_s) * self.sr)))
+            right = max(int(math.ceil(((k1 - 1) / self.fps + self.margin_s) * self.sr)), left + need)
             if total is None and right > self._n_samples:
                 break
             if total is not None:                                  # the end: all the audio there is
@@ -272,7 +282,7 @@ class GestureStream:
             self._intensity_db.extend(intensity_db.tolist())
             self._level_db.extend([ref.level_db] * len(pitch_hz))
             # drop audio no later block's window reaches (the last one may reach back `need`)
-            keep_from = min(int(math.floor((len(self._pitch) / self.fps - self._context_s) * self.sr)),
+            keep_from = min(int(math.floor((len(self._pitch) / self.fps - self.context_s) * self.sr)),
                             self._n_samples - need) - 1
             if keep_from > self._audio_start:
                 self._audio = self._audio[keep_from - self._audio_start:]
