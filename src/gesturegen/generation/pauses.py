@@ -50,8 +50,7 @@ from ..motion.rotations import euler_to_quaternion, joints_by_order, nearest_eul
 SILENT_DB = 0.0
 
 __all__ = ["RestConfig", "RetimeConfig", "speech_activity", "level_ramp", "speech_level", "rest_weight",
-           "leave_rest_by",
-           "blend_to_rest", "retime", "play_positions", "Retimer"]
+           "leave_rest_by", "blend_to_rest", "retime", "play_positions", "Retimer"]
 
 
 @dataclass(frozen=True)

@@ -150,9 +150,9 @@ class GestureStream:
         self._emphasiser = Emphasiser(fps=self.fps, config=self._pauses.emphasis_config)
         self._block = int(block_frames)
         self._prosody_cfg = ProsodyConfig.from_dict(model.corpus_config.get("prosody", {}))
-        half_window = min_duration_s(self._prosody_cfg) / 2
-        self.context_s = max(CONTEXT_S, half_window) if context_s is None else float(context_s)
-        self.margin_s = max(MARGIN_S, half_window) if margin_s is None else float(margin_s)
+        self._need_s = min_duration_s(self._prosody_cfg)     # the shortest audio Praat analyses
+        self.context_s = max(CONTEXT_S, self._need_s / 2) if context_s is None else float(context_s)
+        self.margin_s = max(MARGIN_S, self._need_s / 2) if margin_s is None else float(margin_s)
         # the relative normalisation's reference: the voice heard so far (causal)
         self._reference = RunningReference()
         self._w = int(model.label_window)
@@ -227,7 +227,7 @@ class GestureStream:
         ``round(duration * fps)`` frames in all."""
         if self._closed:
             raise ConfigError("stream", "the stream is already closed")
-        need = min_duration_s(self._prosody_cfg)
+        need = self._need_s
         if self._n_samples / self.sr < need * (1 - 1e-9):
             raise AudioError("stream", f"audio is {self._n_samples / self.sr:.3f} s long; Praat needs at least "
                                        f"{need:.3f} s")
@@ -249,7 +249,7 @@ class GestureStream:
         is judged against the peak of all the audio up to the window's end, as Praat judges
         the frames of a whole sound against its peak (:func:`praat_tracks`'s ``global_peak``).
         """
-        need = int(math.ceil(min_duration_s(self._prosody_cfg) * self.sr))     # samples Praat needs
+        need = int(math.ceil(self._need_s * self.sr))                           # samples Praat needs
         while True:
             k0 = len(self._pitch)
             k1 = k0 + self._block if total is None else min(k0 + self._block, total)
@@ -358,9 +358,9 @@ class GestureStream:
         pos = np.empty(n)
         weights = np.zeros(n)
         t0 = self._n_paused
-        # the speech level of each frame as heard by its time (offline: speech_level)
-        levels = level_ramp(self._intensity_db[t0:t0 + n], level_db=self._level_db[t0:t0 + n],
-                            below_db=cfg_t.below_db, ramp_db=cfg_t.ramp_db)
+        if p.retime:                      # each frame's speech level as heard by then (offline: speech_level)
+            levels = level_ramp(self._intensity_db[t0:t0 + n], level_db=self._level_db[t0:t0 + n],
+                                below_db=cfg_t.below_db, ramp_db=cfg_t.ramp_db)
         for j in range(n):                # the rules' states advance frame by frame
             t = self._n_paused
             if p.retime:
