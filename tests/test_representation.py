@@ -138,3 +138,17 @@ def test_crossfaded_exponential_maps_do_not_swing_through_zero():
     angle = np.degrees(np.abs(aligned[:, 2]))
     assert angle.min() >= 176.0 - 1e-9 and angle.max() <= 184.0 + 1e-9
     assert np.abs(np.diff(aligned[:, 2])).max() <= np.radians(8.0) / (x + 1) + 1e-12
+
+
+def test_decoding_a_few_frames_equals_the_vectorised_decode(rng):
+    """A stream decodes one to three frames a push in plain floats: the same numbers as the
+    first frames of a longer decode, with or without a reference, for mixed Euler orders."""
+    sk, cols = _skeleton(("ZYX", "XZY", "YXZ"))
+    codec = ArmCodec("expmap", sk, cols)
+    f = np.cumsum(rng.normal(0.0, 0.6, (40, cols.size)), axis=0)   # wanders past 180 degrees
+    ref = rng.uniform(-400.0, 400.0, cols.size)
+    for reference in (None, ref):
+        whole = codec.decode(f, reference_deg=reference)
+        for k in (1, 2, 3):
+            np.testing.assert_array_equal(codec.decode(f[:k], reference_deg=reference), whole[:k])
+        np.testing.assert_array_equal(codec.decode(f[0], reference_deg=reference), whole[0])

@@ -186,3 +186,23 @@ def test_joints_by_order_groups_joints_sharing_an_order_in_first_seen_order():
     np.testing.assert_array_equal(groups[0][1], [[0, 1, 2], [6, 7, 8]])
     np.testing.assert_array_equal(groups[0][2], [0, 2])
     np.testing.assert_array_equal(groups[1][1], [[3, 4, 5]])
+
+
+@pytest.mark.parametrize("order", ORDERS)
+def test_one_rotation_in_floats_is_the_vectorised_conversion_bit_for_bit(order, rng):
+    """The live stream's plain-float exp map -> Euler and nearest-triple rule give exactly the
+    numbers of the numpy functions, over random rotations, tiny angles, angles past 180
+    degrees (w < 0 before the flip) and gimbal lock."""
+    r = rng.normal(size=(3000, 3)) * rng.uniform(0.0, 2 * np.pi, (3000, 1))
+    r[:20] *= 1e-10                                             # the Taylor branch
+    locked = rot.euler_to_exp_map(np.column_stack([rng.uniform(-180, 180, 200), np.full(200, 90.0),
+                                                   rng.uniform(-180, 180, 200)]), order)
+    r = np.concatenate([r, locked, np.zeros((1, 3))])
+    axes = rot.euler_axes(order)
+    one = np.array([rot.exp_map_to_euler_one(*v, axes) for v in r.tolist()])
+    whole = rot.exp_map_to_euler(r, order)
+    np.testing.assert_array_equal(one, whole)
+    ref = whole + rng.normal(0.0, 200.0, whole.shape)
+    ref[:50] = rot.other_euler(whole[:50])                      # the other triple exactly: a tie
+    near = np.array([rot.nearest_euler_one(tuple(e), tuple(f)) for e, f in zip(whole.tolist(), ref.tolist())])
+    np.testing.assert_array_equal(near, rot.nearest_euler(whole, ref))

@@ -26,10 +26,13 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..motion.rotations import (
+    euler_axes,
     euler_to_quaternion,
     exp_map_to_euler,
+    exp_map_to_euler_one,
     joints_by_order,
     nearest_euler,
+    nearest_euler_one,
     other_euler,
     quaternion_to_exp_map,
 )
@@ -159,6 +162,9 @@ class ArmCodec:
         object.__setattr__(self, "_joint_groups",
                            self._find_groups() if self.representation == "expmap" else [])
         object.__setattr__(self, "_by_order", joints_by_order(self._joint_groups))
+        # the same per joint in plain ints, for decoding a few frames in Python floats
+        object.__setattr__(self, "_joint_axes", [(tuple(int(i) for i in idx), euler_axes(order))
+                                                 for idx, order in self._joint_groups])
 
     def _groups(self) -> list[tuple[np.ndarray, str]]:
         return self._joint_groups
@@ -235,6 +241,9 @@ class ArmCodec:
             return f.copy()
         single = f.ndim == 1
         f2 = f[None] if single else f
+        if f2.shape[0] <= _FRAME_BY_FRAME:
+            out = self._decode_few(f2, reference_deg)
+            return out[0] if single else out
         groups = self._groups()
         e = np.empty((f2.shape[0], len(groups), 3))                                       # (T, J, 3)
         for order, cols, js in self._by_order:
@@ -246,3 +255,20 @@ class ArmCodec:
         for j, (idx, _) in enumerate(groups):
             out[:, idx] = e[:, j]
         return out[0] if single else out
+
+    def _decode_few(self, f: np.ndarray, reference_deg: np.ndarray | None) -> np.ndarray:
+        """:meth:`decode` of a few frames (a live stream's push) in Python floats: the same
+        operations as the vectorised path (:func:`exp_map_to_euler`, then
+        :func:`continuous_euler`'s frame-by-frame rule), bit for bit, without numpy's cost per call."""
+        ref = None if reference_deg is None else np.asarray(reference_deg, dtype=np.float64).tolist()
+        prev = None if ref is None else [(ref[i], ref[j], ref[k]) for (i, j, k), _ in self._joint_axes]
+        rows = f.tolist()
+        for row in rows:
+            chosen = []
+            for n, ((i, j, k), axes) in enumerate(self._joint_axes):
+                e = exp_map_to_euler_one(row[i], row[j], row[k], axes)
+                e = nearest_euler_one(e, e if prev is None else prev[n])
+                row[i], row[j], row[k] = e
+                chosen.append(e)
+            prev = chosen
+        return np.array(rows, dtype=np.float64).reshape(f.shape)

@@ -34,6 +34,8 @@ rotations using the exponential map" (J. Graphics Tools 1998).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 EULER_ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
@@ -352,3 +354,59 @@ def nearest_euler(euler_deg: np.ndarray, reference_deg: np.ndarray) -> np.ndarra
     e, alt = near(e), near(alt)
     use_alt = np.sum((alt - ref) ** 2, axis=-1) < np.sum((e - ref) ** 2, axis=-1)
     return np.where(use_alt[..., None], alt, e)
+
+
+# ---------------------------------------------------------------- one rotation, in plain floats
+# A live stream decodes a few frames a push. numpy's fixed cost per call (about a microsecond)
+# then outweighs the arithmetic, so these two do one rotation in Python floats. They repeat
+# exp_map_to_euler and nearest_euler operation for operation (the same IEEE operations in the
+# same order; math's sin, cos, atan2, asin and sqrt are the ones numpy calls), so their
+# results are the same bit for bit (tests/test_rotations.py checks it).
+
+
+def euler_axes(order: str) -> tuple:
+    """What :func:`exp_map_to_euler_one` needs of an Euler order: the parity ``s`` of its axis
+    permutation and the quaternion -> matrix entries its angles read, ``(a, a), (a, b), (a, c),
+    (b, c), (c, c)`` and, at gimbal lock, ``(c, b), (b, b)``."""
+    a, b, c = _check_order(order)
+    s = 1.0 if (b - a) % 3 == 1 else -1.0
+    return (s,) + tuple(_QUATERNION_ENTRIES[ij] for ij in ((a, a), (a, b), (a, c), (b, c), (c, c), (c, b), (b, b)))
+
+
+def exp_map_to_euler_one(r0: float, r1: float, r2: float, axes: tuple) -> tuple[float, float, float]:
+    """:func:`exp_map_to_euler` of one exponential map; ``axes`` from :func:`euler_axes`."""
+    # exp_map_to_quaternion
+    angle = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+    if angle < _SMALL_ANGLE_RAD:
+        scale = 0.5 - angle * angle / 48.0
+    else:
+        scale = math.sin(angle / 2.0) / angle
+    w, x, y, z = math.cos(angle / 2.0), r0 * scale, r1 * scale, r2 * scale
+    if w < 0:
+        w, x, y, z = -w, -x, -y, -z
+    # quaternion_to_euler: the unit quaternion, then only the matrix entries the angles need
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
+    w, x, y, z = w / norm, x / norm, y / norm, z / norm
+    s, aa, ab, ac, bc, cc, cb, bb = axes
+    m_aa, m_ab = aa(w, x, y, z), ab(w, x, y, z)
+    t1 = math.asin(min(max(s * ac(w, x, y, z), -1.0), 1.0))
+    t0 = math.atan2(-s * bc(w, x, y, z), cc(w, x, y, z))
+    t2 = math.atan2(-s * m_ab, m_aa)
+    if math.sqrt(m_aa * m_aa + m_ab * m_ab) < _GIMBAL_EPS:
+        t0, t2 = math.atan2(s * cb(w, x, y, z), bb(w, x, y, z)), 0.0
+    return math.degrees(t0), math.degrees(t1), math.degrees(t2)
+
+
+def nearest_euler_one(e: tuple[float, float, float], ref: tuple[float, float, float]
+                      ) -> tuple[float, float, float]:
+    """:func:`nearest_euler` of one triple against one reference triple."""
+    r0, r1, r2 = ref
+    e0, e1, e2 = e
+    a0, a1, a2 = e0 + 180.0, 180.0 - e1, e2 + 180.0
+    e0, e1, e2 = e0 + 360.0 * round((r0 - e0) / 360.0), e1 + 360.0 * round((r1 - e1) / 360.0), \
+        e2 + 360.0 * round((r2 - e2) / 360.0)
+    a0, a1, a2 = a0 + 360.0 * round((r0 - a0) / 360.0), a1 + 360.0 * round((r1 - a1) / 360.0), \
+        a2 + 360.0 * round((r2 - a2) / 360.0)
+    d0, d1, d2 = a0 - r0, a1 - r1, a2 - r2
+    f0, f1, f2 = e0 - r0, e1 - r1, e2 - r2
+    return (a0, a1, a2) if d0 * d0 + d1 * d1 + d2 * d2 < f0 * f0 + f1 * f1 + f2 * f2 else (e0, e1, e2)
