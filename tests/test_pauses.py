@@ -112,6 +112,24 @@ def test_one_frames_weight_is_the_whole_arrays_element(start_at_rest):
         rest_weight(np.ones(4, dtype=bool), fps=FPS, at=4)
 
 
+def test_a_short_windows_activity_is_the_vectorised_rules(monkeypatch):
+    """A stream's 3 s windows (up to 64 frames) take a plain-Python path: the same frames as
+    the numpy rules, for gaps and clicks at every position, non-finite levels included."""
+    from gesturegen.generation import pauses
+    rng = np.random.default_rng(4)
+    ref = SpeechReference(0.0, 60.0)
+    windows = []
+    for _ in range(200):
+        n_frames = int(rng.integers(1, 65))
+        db = np.where(np.repeat(rng.random(12) < 0.6, 6)[:n_frames], 62.0, rng.choice([0.0, 30.0, 45.0]))
+        db[rng.random(n_frames) < 0.03] = rng.choice([np.nan, np.inf, -np.inf])
+        windows.append(db)
+    fast = [speech_activity(np.zeros(db.size), db, fps=FPS, reference=ref) for db in windows]
+    monkeypatch.setattr(pauses, "_FEW_FRAMES", 0)
+    for db, got in zip(windows, fast):
+        np.testing.assert_array_equal(got, speech_activity(np.zeros(db.size), db, fps=FPS, reference=ref))
+
+
 def test_blend_is_the_rotation_halfway_and_leaves_weight_zero_frames_alone():
     joints = [(np.array([0, 1, 2]), "ZYX")]
     arms = np.array([[0.0, 0.0, 0.0], [90.0, 0.0, 0.0], [10.0, 20.0, 30.0], [370.0, 0.0, 0.0]])

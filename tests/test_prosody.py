@@ -253,6 +253,22 @@ def test_sample_track_matches_praat_rule():
     np.testing.assert_allclose(edge, [10, 40])
 
 
+@pytest.mark.parametrize("outside", ["undefined", "edge"])
+def test_sampling_a_few_times_equals_sampling_many(outside, rng):
+    """Up to eight times (a stream's block) are sampled in plain floats: the same numbers as
+    the vectorised rule gives for the same times among many."""
+    v = rng.normal(100.0, 30.0, 25)
+    ok = rng.random(25) < 0.7
+    t = rng.uniform(-0.05, 0.3, 40)
+    t[:4] = [-0.005, 0.0, 0.24, 0.2449]                        # the edges, and half a frame past them
+    many = sample_track(v, x1_s=0.0, dx_s=0.01, times_s=t, defined=ok, outside=outside, fill=-1.0)
+    for a in range(0, 40, 8):
+        few = sample_track(v, x1_s=0.0, dx_s=0.01, times_s=t[a:a + 8], defined=ok, outside=outside, fill=-1.0)
+        np.testing.assert_array_equal(few, many[a:a + 8])
+    with pytest.raises(ValueError, match="outside"):
+        sample_track(v, x1_s=0.0, dx_s=0.01, times_s=t[:2], outside="nearest")
+
+
 # --- real speech ------------------------------------------------------------------------
 
 def test_real_zeggs_ranges(zeggs_wav):

@@ -400,10 +400,14 @@ def sample_track(values, *, x1_s: float, dx_s: float, times_s, defined=None,
     -------
     np.ndarray [shape=(m,), dtype=float64]
     """
+    if outside not in ("undefined", "edge"):
+        raise ValueError(f"outside must be 'undefined' or 'edge', got {outside!r}")
     v = np.asarray(values, dtype=np.float64)
     n = v.shape[0]
     ok = np.ones(n, dtype=bool) if defined is None else np.asarray(defined, dtype=bool)
     t = np.asarray(times_s, dtype=np.float64)
+    if t.ndim == 1 and t.shape[0] <= _FEW_TIMES:
+        return _sample_few(v.tolist(), ok.tolist(), float(x1_s), float(dx_s), t.tolist(), outside, float(fill))
     r = (t - x1_s) / dx_s                        # fractional 0-based frame index, (m,)
     left = np.floor(r).astype(np.int64)
     phase = r - left
@@ -415,8 +419,6 @@ def sample_track(values, *, x1_s: float, dx_s: float, times_s, defined=None,
     if outside == "edge":
         near = np.clip(near, 0, n - 1)
         inside = np.ones_like(inside)
-    elif outside != "undefined":
-        raise ValueError(f"outside must be 'undefined' or 'edge', got {outside!r}")
     near_c = np.clip(near, 0, n - 1)
     far_c = np.clip(far, 0, n - 1)
     near_ok = inside & ok[near_c]
@@ -424,6 +426,33 @@ def sample_track(values, *, x1_s: float, dx_s: float, times_s, defined=None,
     v_near, v_far = v[near_c], v[far_c]
     out = np.where(far_ok, v_near + w * (v_far - v_near), v_near)
     return np.where(near_ok, out, fill)
+
+
+# Up to this many times (a live stream's block) sample_track runs in Python floats.
+_FEW_TIMES = 8
+
+
+def _sample_few(v: list, ok: list, x1: float, dx: float, times: list, outside: str, fill: float) -> np.ndarray:
+    """:func:`sample_track` at a few times, the same arithmetic in Python floats."""
+    n = len(v)
+    out = []
+    for t in times:
+        r = (t - x1) / dx
+        left = math.floor(r)
+        phase = r - left
+        upper = phase >= 0.5
+        near, far = (left + 1, left) if upper else (left, left + 1)
+        w = 1.0 - phase if upper else phase
+        inside = 0 <= near < n
+        if outside == "edge":
+            near, inside = min(max(near, 0), n - 1), True
+        near_c, far_c = min(max(near, 0), n - 1), min(max(far, 0), n - 1)
+        if not (inside and ok[near_c]):
+            out.append(fill)
+            continue
+        v_near = v[near_c]
+        out.append(v_near + w * (v[far_c] - v_near) if 0 <= far < n and ok[far_c] else v_near)
+    return np.array(out, dtype=np.float64)
 
 
 def _praat_error(name, exc: Exception, duration_s: float, config: ProsodyConfig) -> AudioError:

@@ -124,6 +124,8 @@ def speech_activity(pitch_hz, intensity_db, *, fps: float, config: RestConfig | 
     np.ndarray [shape=(n,), bool]
     """
     config = RestConfig() if config is None else config
+    if reference is not None and len(intensity_db) <= _FEW_FRAMES:
+        return _speech_activity_few(intensity_db, fps=fps, config=config, reference=reference)
     db = np.asarray(intensity_db, dtype=np.float64)
     ref = speech_reference(pitch_hz, db) if reference is None else reference
     # digital silence (Praat's -300 dB, floored at SILENT_DB) is never speech, whatever the
@@ -139,7 +141,43 @@ def speech_activity(pitch_hz, intensity_db, *, fps: float, config: RestConfig | 
     return active
 
 
-def _smoothstep(x: np.ndarray) -> np.ndarray:
+# Up to this many frames (a live stream's window, 3 s at 15 fps) speech_activity runs in
+# Python floats: the same comparisons, without numpy's cost per call.
+_FEW_FRAMES = 64
+
+
+def _speech_activity_few(intensity_db, *, fps: float, config: RestConfig, reference: SpeechReference) -> np.ndarray:
+    """:func:`speech_activity` of a short window against a given reference, in Python."""
+    floor = max(reference.level_db - config.below_db, SILENT_DB)
+    active = [math.isfinite(d) and d > floor for d in np.asarray(intensity_db, dtype=np.float64).tolist()]
+    n = len(active)
+    for a, b in _list_runs(active, False):               # the gaps between words are speech
+        if a > 0 and b < n and (b - a) < config.min_gap_s * fps:
+            active[a:b] = [True] * (b - a)
+    for a, b in _list_runs(active, True):                # clicks and breaths are not
+        if (b - a) < config.min_sound_s * fps:
+            active[a:b] = [False] * (b - a)
+    return np.array(active, dtype=bool)
+
+
+def _list_runs(values: list, of: bool) -> list[tuple[int, int]]:
+    """(start, stop) of every run of ``of`` in a list of bools (:func:`_runs` of a list)."""
+    runs, start = [], None
+    for i, v in enumerate(values):
+        if v == of and start is None:
+            start = i
+        elif v != of and start is not None:
+            runs.append((start, i))
+            start = None
+    if start is not None:
+        runs.append((start, len(values)))
+    return runs
+
+
+def _smoothstep(x):
+    if isinstance(x, float):                      # one value (a stream's frame): no numpy
+        x = min(max(x, 0.0), 1.0)
+        return x * x * (3.0 - 2.0 * x)
     x = np.clip(x, 0.0, 1.0)
     return x * x * (3.0 - 2.0 * x)
 
@@ -178,16 +216,15 @@ def rest_weight(active, *, fps: float, config: RestConfig | None = None,
         k = int(at)
         if not 0 <= k < n:
             raise IndexError(f"frame {k} is outside the {n} frames")
-        tk = np.float64(k) / float(fps)
-        w = np.float64(0.0)
-        if not active[k]:                              # in a pause: the run around frame k
-            before = np.flatnonzero(active[:k])
-            after = np.flatnonzero(active[k:])
-            a = int(before[-1]) + 1 if before.size else 0
-            b = k + int(after[0]) if after.size else n
+        tk = k / float(fps)                            # Python floats: the same numbers, no numpy calls
+        w = 0.0
+        flags = active.tolist()
+        if not flags[k]:                               # in a pause: the run around frame k
+            a = next((i + 1 for i in range(k - 1, -1, -1) if flags[i]), 0)
+            b = next((i for i in range(k, n) if flags[i]), n)
             w = _pause_weight(tk, a, b, n, fps=fps, config=config, start_at_rest=start_at_rest)
         if start_at_rest:
-            w = np.maximum(w, _smoothstep(1.0 - tk / config.blend_in_s))
+            w = max(w, _smoothstep(1.0 - tk / config.blend_in_s))
         return float(w)
     w = np.zeros(n)
     t = np.arange(n) / float(fps)
@@ -201,15 +238,16 @@ def rest_weight(active, *, fps: float, config: RestConfig | None = None,
 
 def _pause_weight(t, a: int, b: int, n: int, *, fps: float, config: RestConfig, start_at_rest: bool):
     """Rest weights at times ``t`` (s) inside the pause of frames [a, b) of n."""
+    one = isinstance(t, float)
     if a == 0 and start_at_rest:
-        up = np.ones_like(t)                           # silent from the start: at rest already
+        up = 1.0 if one else np.ones_like(t)           # silent from the start: at rest already
     else:
         up = _smoothstep((t - a / fps - config.delay_s) / config.rise_s)
     if b == n:
-        down = np.ones_like(t)                         # runs to the end (or to all that is heard)
+        down = 1.0 if one else np.ones_like(t)         # runs to the end (or to all that is heard)
     else:
         down = _smoothstep((b / fps - t) / config.lead_s)
-    return np.minimum(up, down)
+    return min(up, down) if one else np.minimum(up, down)
 
 
 def leave_rest_by(weight: float, previous: float, *, fps: float, config: RestConfig | None = None) -> float:
