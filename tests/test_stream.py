@@ -16,7 +16,7 @@ from gesturegen.errors import AudioError, ConfigError
 from gesturegen.generation import GestureStream, seed_frames, smooth_motion, speech_labels, wrist_position_fn
 from gesturegen.generation.generate import at_frame_rate
 from gesturegen.models import GestureModel
-from gesturegen.models.chains import run_chains
+from gesturegen.models.chains import ChainRunner, run_chains
 from gesturegen.motion.types import Motion
 
 HELLO = Path(__file__).resolve().parents[1] / "examples" / "hello.wav"
@@ -83,6 +83,23 @@ def test_frame_by_frame_draws_do_not_depend_on_how_the_frames_are_split(model, h
     assert not np.array_equal(split([0, 80]), singles)
     with pytest.raises(ValueError, match="draws"):
         run_chains(model.stack, seed, labels[:, :2], rngs=[np.random.default_rng(0)], draws="batch", **kw)
+
+
+def test_a_kept_chain_runner_gives_what_run_chains_gives(model, hello):
+    """The stream keeps one ChainRunner (its buffers and ring of histories) from push to push:
+    the same frames and the same final state as one run_chains call, bit for bit."""
+    x, sr = hello
+    labels = speech_labels(model, x, sr=sr, correlation="random", rng=np.random.default_rng(0))[None, :70]
+    seed = seed_frames(model)[None]
+    kw = dict(gibbs_steps=4, dtype=np.dtype("float32"), init_noise=0.01, mean_field_last=False, draws="frame")
+    whole, state = run_chains(model.stack, seed, labels, rngs=[np.random.default_rng(8)], return_state=True, **kw)
+    runner = ChainRunner(model.stack, seed, n_chains=1, rngs=[np.random.default_rng(8)], **kw)
+    parts = [runner.advance(labels[:, a:b]) for a, b in [(0, 1), (1, 3), (3, 3), (3, 40), (40, 70)]]
+    np.testing.assert_array_equal(np.concatenate(parts, axis=1), whole)
+    for kept, expected in zip(runner.state(), state):
+        np.testing.assert_array_equal(kept, expected)
+    with pytest.raises(ValueError, match="columns"):
+        runner.advance(labels[:, :2, :-1])
 
 
 def test_the_motion_does_not_depend_on_how_the_audio_is_cut(model, hello):

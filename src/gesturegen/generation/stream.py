@@ -12,8 +12,9 @@ runs the same pipeline causally, for a microphone or a game's voice chat:
    The default offline draw, matched to the speech's prosody, needs each 2 s of speech
    ahead, so a stream cannot use it;
 3. **the chains** advance one frame at a time from the state the previous frame left
-   (:func:`gesturegen.models.chains.run_chains` with ``state``), so the random numbers are
-   drawn frame by frame whatever the pushes;
+   (a :class:`gesturegen.models.chains.ChainRunner`, the loop of
+   :func:`~gesturegen.models.chains.run_chains` with its buffers kept), so the random numbers
+   are drawn frame by frame whatever the pushes;
 4. **smoothing** (the paper's section 3.5 with our re-check) of frame t once raw frames t + 1
    and t + 2 exist, from the two frames already smoothed: the same arithmetic as smoothing the
    whole motion at once.
@@ -47,7 +48,7 @@ from ..audio.prosody import (
 )
 from ..defaults import GIBBS_STEPS
 from ..errors import AudioError, ConfigError, GestureGenError, ModelError
-from ..models.chains import ChainParams, run_chains
+from ..models.chains import ChainRunner
 from ..motion.types import Motion
 from .emphasis import Emphasiser, emphasis_gain
 from .generate import (
@@ -183,8 +184,7 @@ class GestureStream:
         tracks = {"pitch": self._pitch, "intensity": self._intensity}
         self._tracks = [tracks[t] for t in self._layout.tracks]      # in the label layout's order
         self._n_labels = 0                             # frames whose chain step has run
-        self._state = None
-        self._chain_params = None
+        self._runner = None
         self._raw = np.empty((0, len(model.channel_names)))    # decoded frames not yet smoothed
         self._done = np.empty((0, len(model.channel_names)))   # the last (up to) two smoothed frames
         self._emitted = 0
@@ -316,12 +316,11 @@ class GestureStream:
         if self._n_labels >= ready:
             return np.empty((0, st.n_channels))
         y = self._labels(self._n_labels, ready, None if total is None else total - 1)[None]
-        if self._chain_params is None:          # the parameters as the loop reads them, once
-            self._chain_params = ChainParams(st, np.float32)
-        z, self._state = run_chains(st, self._seed_z if self._state is None else None, y,
-                                    gibbs_steps=self._steps, rngs=[self._chain_rng], dtype=np.dtype("float32"),
-                                    init_noise=0.01, mean_field_last=False, state=self._state,
-                                    return_state=True, params=self._chain_params, draws="frame")
+        if self._runner is None:                # buffers and histories kept from push to push
+            self._runner = ChainRunner(st, self._seed_z, n_chains=1, gibbs_steps=self._steps, rngs=[self._chain_rng],
+                                       dtype=np.dtype("float32"), init_noise=0.01, mean_field_last=False,
+                                       draws="frame")
+        z = self._runner.advance(y)
         self._n_labels = ready
         return z[0]
 
