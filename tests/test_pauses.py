@@ -7,7 +7,14 @@ import pytest
 
 from gesturegen import ConfigError
 from gesturegen.audio.prosody import SpeechReference
-from gesturegen.generation.pauses import RestConfig, blend_to_rest, leave_rest_by, rest_weight, speech_activity
+from gesturegen.generation.pauses import (
+    RestConfig,
+    blend_to_rest,
+    leave_rest_by,
+    level_ramp,
+    rest_weight,
+    speech_activity,
+)
 from gesturegen.motion.rotations import euler_to_quaternion
 
 FPS = 30.0
@@ -114,7 +121,8 @@ def test_one_frames_weight_is_the_whole_arrays_element(start_at_rest):
 
 def test_a_short_windows_activity_is_the_vectorised_rules(monkeypatch):
     """A stream's 3 s windows (up to 64 frames) take a plain-Python path: the same frames as
-    the numpy rules, for gaps and clicks at every position, non-finite levels included."""
+    the numpy rules, for gaps and clicks at every position, non-finite levels included; and
+    the same for the loudness ramp of a push's frames."""
     from gesturegen.generation import pauses
     rng = np.random.default_rng(4)
     ref = SpeechReference(0.0, 60.0)
@@ -125,9 +133,16 @@ def test_a_short_windows_activity_is_the_vectorised_rules(monkeypatch):
         db[rng.random(n_frames) < 0.03] = rng.choice([np.nan, np.inf, -np.inf])
         windows.append(db)
     fast = [speech_activity(np.zeros(db.size), db, fps=FPS, reference=ref) for db in windows]
+    levels = [rng.normal(60.0, 5.0, db.size) for db in windows]
+    ramps = [level_ramp(db, level_db=lv, below_db=12.0, ramp_db=6.0) for db, lv in zip(windows, levels)]
+    ramps1 = [level_ramp(db, level_db=61.5, below_db=12.0, ramp_db=6.0) for db in windows]
     monkeypatch.setattr(pauses, "_FEW_FRAMES", 0)
     for db, got in zip(windows, fast):
         np.testing.assert_array_equal(got, speech_activity(np.zeros(db.size), db, fps=FPS, reference=ref))
+    for db, lv, got, got1 in zip(windows, levels, ramps, ramps1):
+        np.testing.assert_array_equal(got, level_ramp(db, level_db=lv, below_db=12.0, ramp_db=6.0))
+        np.testing.assert_array_equal(got1, level_ramp(db, level_db=61.5, below_db=12.0, ramp_db=6.0))
+    assert 0.0 < np.concatenate(ramps).mean() < 1.0                   # both ends of the ramp were met
 
 
 def test_blend_is_the_rotation_halfway_and_leaves_weight_zero_frames_alone():

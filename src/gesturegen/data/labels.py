@@ -378,7 +378,7 @@ class LabelLayout:
         parts = [prosody, correlations]
         style_vec = self.style_vector(style)
         if style_vec.size:
-            parts.append(np.broadcast_to(style_vec, (n, style_vec.size)))
+            parts.append(np.repeat(style_vec[None, :], n, axis=0))
         return np.concatenate(parts, axis=1).astype(dtype)
 
     def _check(self, labels) -> np.ndarray:

@@ -301,7 +301,7 @@ def blend_to_rest(arms_deg: np.ndarray, rest_deg: np.ndarray, weight: np.ndarray
         covered[cols.ravel()] = True
         xm = x[moved][:, cols]                                                 # (m, k, 3)
         q = euler_to_quaternion(xm, order)                                     # (m, k, 4)
-        qr = np.broadcast_to(euler_to_quaternion(rest[cols], order), q.shape)
+        qr = euler_to_quaternion(rest[cols], order)                              # (k, 4): broadcast by slerp
         e = quaternion_to_euler(slerp(q, qr, w[moved][:, None]), order)
         out[rows, cols[None]] = nearest_euler(e, xm)
     lin = ~covered
@@ -348,6 +348,16 @@ def level_ramp(intensity_db, *, level_db, below_db: float, ramp_db: float) -> np
     (one number, or one per frame as a stream knows it) and quieter, and for digital silence;
     1 from ``ramp_db`` above that; linear in dB between."""
     db = np.asarray(intensity_db, dtype=np.float64)
+    if db.ndim == 1 and db.size <= _FEW_FRAMES:                # a stream's push: plain floats, same numbers
+        out = []
+        level = np.asarray(level_db, dtype=np.float64)
+        refs = [float(level)] * db.size if level.ndim == 0 else level.tolist()
+        if len(refs) != db.size:
+            raise ValueError(f"level_db has {len(refs)} values for {db.size} frames")
+        for d, ref in zip(db.tolist(), refs):
+            d = d if math.isfinite(d) else -math.inf
+            out.append(min(max((d - (ref - below_db)) / ramp_db, 0.0), 1.0) if d > SILENT_DB else 0.0)
+        return np.array(out, dtype=np.float64)
     db = np.where(np.isfinite(db), db, -np.inf)
     level = np.clip((db - (np.asarray(level_db, dtype=np.float64) - below_db)) / ramp_db, 0.0, 1.0)
     return np.where(db > SILENT_DB, level, 0.0)               # digital silence is quiet

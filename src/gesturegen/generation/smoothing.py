@@ -228,8 +228,8 @@ class _ArmChain:
             prot, ppos = (prot0, ppos0) if pm < 0 else (grot[pm], gpos[pm])
             gpos[m] = ppos + prot @ offset                      # (n, 3) or (3,)
             grot[m] = prot @ lrot[:, m]                         # (n, 3, 3)
-        out = np.stack([np.broadcast_to(gpos[v] if kind == "moving" else v, (n, 3))
-                        for kind, v in self.wrist_rows], axis=1)  # (n, n_wrists, 3)
+        rows = [gpos[v] if kind == "moving" else v for kind, v in self.wrist_rows]   # (n, 3), or (3,) if fixed
+        out = np.stack([r if r.ndim == 2 else np.broadcast_to(r, (n, 3)) for r in rows], axis=1)  # (n, n_wrists, 3)
         return out[0] if single else out
 
 

@@ -293,7 +293,7 @@ class GestureStream:
         top = len(self._pitch) - 1 if last is None else last
         windows, corr = [], []
         for t in range(t0, t1):
-            idx = np.clip(np.arange(t - self._w, t + self._w + 1), 0, top).tolist()
+            idx = [min(max(i, 0), top) for i in range(t - self._w, t + self._w + 1)]
             windows.append([track[i] for track in self._tracks for i in idx])   # O(w), however long the stream
             corr.append(self._correlation(t))           # in frame order: the draws do not depend on the pushes
         return self._layout.build(np.asarray(windows), np.asarray(corr), style=self.style)
