@@ -219,6 +219,27 @@ def test_batched_runs_give_the_frames_of_one_at_a_time(monkeypatch, recheck):
     np.testing.assert_array_equal(spikes_b, spikes_s)
 
 
+@pytest.mark.parametrize("recheck", [True, False])
+def test_smoothing_the_first_frames_gives_those_frames_of_the_whole(recheck):
+    # frames=k smooths frames 0..k-1 and reads the rest only as look-ahead (a stream smooths
+    # what its look-ahead allows): spikes included, the same numbers as the whole motion's
+    rng = np.random.default_rng(12)
+    x = smooth_arms(80, seed=3)
+    threshold = accel_of(x).max()
+    x[rng.choice(np.arange(5, 75), size=8, replace=False)] += rng.normal(0.0, 12.0, size=(8, 4))
+    whole, spikes = smooth_motion(x, planar_wrists, fps=FPS, threshold=threshold, recheck=recheck,
+                                  return_spikes=True)
+    assert spikes.any()
+    for k in (0, 2, 3, 17, 79, 80):
+        part, part_spikes = smooth_motion(x, planar_wrists, fps=FPS, threshold=threshold, recheck=recheck,
+                                          return_spikes=True, frames=k)
+        np.testing.assert_array_equal(part, whole[:k])
+        np.testing.assert_array_equal(part_spikes, spikes[:k])
+    for bad in (81, -1, 2.5, True):
+        with pytest.raises(ConfigError, match="frames"):
+            smooth_motion(x, planar_wrists, fps=FPS, threshold=threshold, frames=bad)
+
+
 def test_short_inputs_are_returned_unchanged():
     x = smooth_arms(2)
     np.testing.assert_array_equal(smooth_motion(x, planar_wrists, fps=FPS, threshold=1.0), x)

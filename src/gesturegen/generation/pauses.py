@@ -35,6 +35,7 @@ which both wrists hang below the gesture threshold and hardly move (``gesturegen
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 
@@ -297,16 +298,28 @@ def blend_to_rest(arms_deg: np.ndarray, rest_deg: np.ndarray, weight: np.ndarray
         return out
     covered = np.zeros(x.shape[1], dtype=bool)
     rows = np.flatnonzero(moved)[:, None, None]
-    for order, cols, _ in joints_by_order(joints):                            # cols: (k, 3)
+    key = tuple((tuple(int(i) for i in idx), order) for idx, order in joints)
+    for order, cols, qr in _rest_quaternions(rest.tobytes(), key):           # cols: (k, 3), qr: (k, 4)
         covered[cols.ravel()] = True
         xm = x[moved][:, cols]                                                 # (m, k, 3)
         q = euler_to_quaternion(xm, order)                                     # (m, k, 4)
-        qr = euler_to_quaternion(rest[cols], order)                              # (k, 4): broadcast by slerp
-        e = quaternion_to_euler(slerp(q, qr, w[moved][:, None]), order)
+        e = quaternion_to_euler(slerp(q, qr, w[moved][:, None]), order)      # qr broadcast over frames
         out[rows, cols[None]] = nearest_euler(e, xm)
     lin = ~covered
     if lin.any():
         out[:, lin] = x[:, lin] + w[:, None] * (rest[lin] - x[:, lin])
+    return out
+
+
+@functools.lru_cache(maxsize=32)
+def _rest_quaternions(rest: bytes, joints: tuple) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """Per Euler order of ``joints`` ((channel positions, order) per joint): its columns and the
+    rest pose's quaternions there; made once per rest pose (a stream blends a push at a time)."""
+    r = np.frombuffer(rest, dtype=np.float64)
+    groups = joints_by_order([(np.asarray(idx), order) for idx, order in joints])
+    out = [(order, cols, euler_to_quaternion(r[cols], order)) for order, cols, _ in groups]
+    for _, cols, qr in out:                         # shared by every later call: read-only
+        cols.flags.writeable = qr.flags.writeable = False
     return out
 
 

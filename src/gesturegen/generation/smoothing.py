@@ -252,7 +252,7 @@ RUN_FRAMES = 32
 
 
 def smooth_motion(x: np.ndarray, wrist_fn: WristFn, *, fps: float, threshold: float,
-                  recheck: bool = True, return_spikes: bool = False):
+                  recheck: bool = True, return_spikes: bool = False, frames: int | None = None):
     """Smooth generated arm rotations as the paper's section 3.5 does.
 
     Parameters
@@ -272,10 +272,15 @@ def smooth_motion(x: np.ndarray, wrist_fn: WristFn, *, fps: float, threshold: fl
         the module docstring); False runs the paper's algorithm exactly as written.
     return_spikes : bool
         Also return which frames took the spike (while-loop) branch.
+    frames : int, optional
+        Smooth only the first ``frames`` frames; the rest of ``x`` is their look-ahead (frame
+        t's filter reads raw frames t + 1 and t + 2). Those frames are the same as in the whole
+        result: the smoothing of a frame depends on the frames before it and two raw ones
+        after (a live stream smooths what its look-ahead allows).
 
     Returns
     -------
-    smoothed : np.ndarray [shape=(n_frames, C), float64], degrees
+    smoothed : np.ndarray [shape=(n_frames, C), float64], degrees (``frames`` rows if given)
     spikes : np.ndarray [shape=(n_frames,), bool]
         Only with ``return_spikes``.
 
@@ -286,8 +291,11 @@ def smooth_motion(x: np.ndarray, wrist_fn: WristFn, *, fps: float, threshold: fl
         returning the wrong shape.
     """
     x = _check(x, fps, threshold)
-    n_frames, n_ch = x.shape
-    out = x.copy()
+    if frames is not None:
+        if isinstance(frames, bool) or not isinstance(frames, (int, np.integer)) or not 0 <= frames <= x.shape[0]:
+            raise ConfigError("frames", f"must be a whole number in 0..{x.shape[0]}, got {frames!r}")
+    n_frames = x.shape[0] if frames is None else int(frames)       # the frames smoothed
+    out = x[:n_frames].copy()
     spikes = np.zeros(n_frames, dtype=bool)
     if n_frames < 3:
         return (out, spikes) if return_spikes else out
@@ -304,7 +312,7 @@ def smooth_motion(x: np.ndarray, wrist_fn: WristFn, *, fps: float, threshold: fl
     # the raw frames' wrists and the first run's filtered ones (below) in one call
     first_stop = min(n_frames, 2 + RUN_FRAMES)
     filtered(2, first_stop)
-    p_both = np.asarray(wrist_fn(np.concatenate([x, out[2:first_stop]])), dtype=np.float64)
+    p_both = np.asarray(wrist_fn(np.concatenate([x[:n_frames], out[2:first_stop]])), dtype=np.float64)
     n_both = n_frames + first_stop - 2
     if p_both.ndim != 3 or p_both.shape[0] != n_both or p_both.shape[2] != 3:
         raise ConfigError("wrist_fn", f"returned shape {p_both.shape} for {n_both} frames; "

@@ -405,8 +405,8 @@ class GestureStream:
         if n_final > 0 and self._done.shape[0] == 2:
             window = np.concatenate([self._done, self._raw])
             sm = smooth_motion(window, self._wrist_fn, fps=m.fps, threshold=m.max_wrist_accel,
-                               recheck=self._smooth != "paper")
-            new = sm[2:2 + n_final]
+                               recheck=self._smooth != "paper", frames=2 + n_final)
+            new = sm[2:]
             out.extend(new)
             self._done = np.concatenate([self._done, new])[-2:]
             self._raw = self._raw[n_final:]
