@@ -10,7 +10,8 @@ piece (the wait for the push that brings the audio it needs), plus that push's c
 Model: ``--model DIR``, else the shipped default model, else the result says ``skipped``.
 Speech: as ``bench_generate.py`` (ZEGGS, else examples/hello.wav looped).
 
-    .venv/bin/python benchmarks/bench_stream.py [--model DIR] [--wav SPEECH.wav] [--chunk-ms 100] [--json OUT.json]
+    .venv/bin/python benchmarks/bench_stream.py [--model DIR] [--wav SPEECH.wav] [--chunk-ms 100]
+                                                [--gibbs-steps K] [--json OUT.json]
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ GOAL_MS_PER_FRAME = 1.0      # compute per frame, everything the stream does
 
 
 def run(*, model: str | Path | None = None, wav: str | Path | None = None, seconds: float = SECONDS,
-        chunk_ms: float = CHUNK_MS) -> dict:
+        chunk_ms: float = CHUNK_MS, gibbs_steps: int = GIBBS_STEPS) -> dict:
     """Time every push of a stream over ``seconds`` of speech; a JSON-ready dict."""
     model_dir = Path(model) if model is not None else default_model_dir()
     if model_dir is None:
@@ -44,7 +45,7 @@ def run(*, model: str | Path | None = None, wav: str | Path | None = None, secon
     gm = GestureModel.load(model_dir)
     samples, sr, source = speech_samples(wav, seconds=seconds)
     step = max(1, int(round(chunk_ms / 1e3 * sr)))
-    stream = GestureStream(gm, sr=sr, seed=0)
+    stream = GestureStream(gm, sr=sr, seed=0, gibbs_steps=gibbs_steps)
     times, frames = [], 0
     t_all = time.perf_counter()
     for a in range(0, samples.shape[0], step):
@@ -60,7 +61,7 @@ def run(*, model: str | Path | None = None, wav: str | Path | None = None, secon
     # the stream's, all frames in one call
     labels = np.random.default_rng(0).random((1, frames, gm.n_labels))
     t0 = time.perf_counter()
-    run_chains(gm.stack, seed_frames(gm)[None], labels, gibbs_steps=GIBBS_STEPS, rngs=[np.random.default_rng(0)],
+    run_chains(gm.stack, seed_frames(gm)[None], labels, gibbs_steps=gibbs_steps, rngs=[np.random.default_rng(0)],
                dtype=np.dtype("float32"), init_noise=0.01, mean_field_last=False)
     loop_ms = (time.perf_counter() - t0) / frames * 1e3
     compute_ms = (ms.sum() + close_s * 1e3) / frames
@@ -68,7 +69,8 @@ def run(*, model: str | Path | None = None, wav: str | Path | None = None, secon
             "compute_over_offline_loop": compute_ms / loop_ms, "goal_ms_per_frame": GOAL_MS_PER_FRAME,
             "load_average": list(os.getloadavg()),
             "benchmark": "stream", "model": str(model_dir), "speech": source, "speech_s": seconds,
-            "chunk_ms": step / sr * 1e3, "pushes": len(times), "frames": frames, "fps": gm.fps,
+            "chunk_ms": step / sr * 1e3, "gibbs_steps": gibbs_steps, "pushes": len(times), "frames": frames,
+            "fps": gm.fps,
             "push_ms": {"median": float(np.median(ms)), "mean": float(ms.mean()), "min": float(ms.min()),
                         "p99": float(np.percentile(ms, 99)), "max": float(ms.max())},
             "close_ms": close_s * 1e3, "total_s": total,
@@ -83,7 +85,8 @@ def format_result(r: dict) -> str:
         return f"stream benchmark skipped: {r['skipped']}"
     p = r["push_ms"]
     return "\n".join([
-        f"stream benchmark: {r['speech']}, pushed in {r['chunk_ms']:.0f} ms pieces, model {r['model']}",
+        f"stream benchmark: {r['speech']}, pushed in {r['chunk_ms']:.0f} ms pieces, {r['gibbs_steps']} Gibbs steps, "
+        f"model {r['model']}",
         f"  {r['pushes']} pushes -> {r['frames']} frames in {r['total_s']:.2f} s",
         f"  compute per push: median {p['median']:.1f} ms, mean {p['mean']:.1f} ms, 99th percentile {p['p99']:.1f} ms, "
         f"largest {p['max']:.1f} ms; close {r['close_ms']:.1f} ms; in all {100 * r['share_of_real_time']:.1f} % "
@@ -103,9 +106,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--wav", help="speech (default: ZEGGS, else examples/hello.wav looped)")
     ap.add_argument("--seconds", type=float, default=SECONDS)
     ap.add_argument("--chunk-ms", type=float, default=CHUNK_MS)
+    ap.add_argument("--gibbs-steps", type=int, default=GIBBS_STEPS, help="top-layer Gibbs steps per frame")
     ap.add_argument("--json", metavar="OUT.json", help="also write the figures as JSON")
     args = ap.parse_args(argv)
-    r = run(model=args.model, wav=args.wav, seconds=args.seconds, chunk_ms=args.chunk_ms)
+    r = run(model=args.model, wav=args.wav, seconds=args.seconds, chunk_ms=args.chunk_ms, gibbs_steps=args.gibbs_steps)
     return emit(r, format_result(r), args.json)
 
 

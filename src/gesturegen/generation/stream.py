@@ -184,7 +184,11 @@ class GestureStream:
         tracks = {"pitch": self._pitch, "intensity": self._intensity}
         self._tracks = [tracks[t] for t in self._layout.tracks]      # in the label layout's order
         self._n_labels = 0                             # frames whose chain step has run
-        self._runner = None
+        # the chains' buffers and histories, kept from push to push; made here, so that the
+        # first push does not wait for the parameters to be prepared
+        self._runner = ChainRunner(model.stack, self._seed_z, n_chains=1, gibbs_steps=self._steps,
+                                   rngs=[self._chain_rng], dtype=np.dtype("float32"), init_noise=0.01,
+                                   mean_field_last=False, draws="frame")
         self._raw = np.empty((0, len(model.channel_names)))    # decoded frames not yet smoothed
         self._done = np.empty((0, len(model.channel_names)))   # the last (up to) two smoothed frames
         self._emitted = 0
@@ -316,10 +320,6 @@ class GestureStream:
         if self._n_labels >= ready:
             return np.empty((0, st.n_channels))
         y = self._labels(self._n_labels, ready, None if total is None else total - 1)[None]
-        if self._runner is None:                # buffers and histories kept from push to push
-            self._runner = ChainRunner(st, self._seed_z, n_chains=1, gibbs_steps=self._steps, rngs=[self._chain_rng],
-                                       dtype=np.dtype("float32"), init_noise=0.01, mean_field_last=False,
-                                       draws="frame")
         z = self._runner.advance(y)
         self._n_labels = ready
         return z[0]

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import expit
 
-from .threads import model_blas_threads
+from .threads import model_blas_threads, prepare_blas_threads
 
 CHUNK_FRAMES = 64   # frames whose label terms and random numbers are prepared at once
 
@@ -167,6 +167,7 @@ class ChainRunner:
         self._ahat, self._vin, self._v = np.empty((B, V), dt), np.empty((B, V), dt), np.empty((B, V), dt)
         self._bhat, self._hp, self._hs = np.empty((B, H), dt), np.empty((B, H), dt), np.empty((B, H), dt)
         self._x, self._xw = np.empty((B, C), dt), np.empty((B, C), dt)
+        prepare_blas_threads()                  # not on the first advance
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """The histories (bottom frames (B, n, C), top visibles (B, m, V)), oldest first: copies."""

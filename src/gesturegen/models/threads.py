@@ -17,7 +17,7 @@ import functools
 
 from threadpoolctl import ThreadpoolController
 
-__all__ = ["BLAS_THREADS", "model_blas_threads"]
+__all__ = ["BLAS_THREADS", "model_blas_threads", "prepare_blas_threads"]
 
 # One thread per process: the model's products are too small to split (see above).
 BLAS_THREADS = 1
@@ -27,6 +27,13 @@ BLAS_THREADS = 1
 def _controller() -> ThreadpoolController:
     # inspecting the loaded BLAS libraries costs ~0.2 ms; a kept controller limits in ~7 us
     return ThreadpoolController()
+
+
+def prepare_blas_threads() -> None:
+    """Inspect the loaded BLAS libraries now (10-15 ms, once per process), so that the first
+    :func:`model_blas_threads` of a caller that counts milliseconds (a live stream's first
+    push) does not pay for it."""
+    _controller()
 
 
 def model_blas_threads():
