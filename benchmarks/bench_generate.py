@@ -14,8 +14,8 @@ and batched generation of several utterances (the README's speed figures).
 3. Batching: 8 utterances (15 s slices of the speech) through
    :func:`gesturegen.generation.generate_many` with ``batch=True`` vs ``batch=False``, both in
    this process (``workers=1``; processes are ``bench_batch.py``'s).
-4. Other Gibbs steps: the loop's time per frame at ``gibbs_steps`` 1, 5 and 30 beside the
-   default 10 (one chain, the same labels); docs/model-selection.md, "Gibbs steps", has
+4. Other Gibbs steps: the loop's time per frame at ``gibbs_steps`` 1, 10 and 30 beside the
+   default 5 (one chain, the same labels); docs/model-selection.md, "Gibbs steps", has
    what they do to the motion.
 
 Model: ``--model DIR``, else the shipped default model, else the result says ``skipped``.
@@ -67,7 +67,7 @@ SECONDS = 60.0
 GIBBS_STEPS = DEFAULT_GIBBS_STEPS
 BATCH = 8
 BATCH_SECONDS = 15.0
-OTHER_STEPS = (1, 5, 30)
+OTHER_STEPS = (1, 10, 30)
 REALTIME_GOAL = 60.0
 
 

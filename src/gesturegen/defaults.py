@@ -14,10 +14,11 @@ from .errors import ModelError
 
 DEFAULT_MODEL_DIR = Path(__file__).resolve().parent / "assets" / "default_model"
 
-# Top-layer Gibbs steps per generated frame (docs/design "Generation"): on the validation
-# material 5, 10, 15, 20 and 30 steps gave the same synchrony and speed distribution within
-# the spread of generation seeds, and 10 costs about a third of 30.
-GIBBS_STEPS = 10
+# Top-layer Gibbs steps per generated frame (docs/design "Generation", docs/model-selection
+# "Gibbs steps per frame"): on the validation folds 3, 5 and 10 steps (and earlier 5 to 30)
+# gave the same synchrony and speed distribution within the spread of training and
+# generation seeds, and the steps are most of the loop's cost.
+GIBBS_STEPS = 5
 
 
 def default_model_path() -> Path:

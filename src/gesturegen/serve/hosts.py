@@ -1,6 +1,6 @@
 """Where the streams run: worker processes (the default) or threads of the server process.
 
-A :class:`~gesturegen.generation.GestureStream` is CPU-bound Python (10 Gibbs steps per frame
+A :class:`~gesturegen.generation.GestureStream` is CPU-bound Python (5 Gibbs steps per frame
 over small matrices), so most of its time holds the GIL: threads of one process share one
 core for it, worker processes use as many cores as there are workers
 (``docs/streaming-protocol.md``, "Threads or processes", has the measurements). Both hosts
