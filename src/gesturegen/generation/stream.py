@@ -68,6 +68,11 @@ __all__ = ["GestureStream", "stream_motion"]
 PIECE_S = 0.1
 
 
+# Frames the chain runner prepares labels and random numbers for at once: a push makes a few
+# ready (the last one more, in chunks of this); with frame-by-frame draws the size does not
+# change the numbers, only the buffers each stream keeps (the loop's default, 64, is 0.4 MB).
+STREAM_CHUNK_FRAMES = 8
+
 # Seconds of prosody per Praat call by default (GestureStream's block_frames).
 BLOCK_S = 0.1
 # Audio before each block that Praat sees by default. On 60 s of ZEGGS and BEAT2 speech and
@@ -188,7 +193,7 @@ class GestureStream:
         # first push does not wait for the parameters to be prepared
         self._runner = ChainRunner(model.stack, self._seed_z, n_chains=1, gibbs_steps=self._steps,
                                    rngs=[self._chain_rng], dtype=np.dtype("float32"), init_noise=0.01,
-                                   mean_field_last=False, draws="frame")
+                                   mean_field_last=False, draws="frame", chunk_frames=STREAM_CHUNK_FRAMES)
         self._raw = np.empty((0, len(model.channel_names)))    # decoded frames not yet smoothed
         self._done = np.empty((0, len(model.channel_names)))   # the last (up to) two smoothed frames
         self._emitted = 0
