@@ -119,30 +119,30 @@ def test_one_frames_weight_is_the_whole_arrays_element(start_at_rest):
         rest_weight(np.ones(4, dtype=bool), fps=FPS, at=4)
 
 
-def test_a_short_windows_activity_is_the_vectorised_rules(monkeypatch):
-    """A stream's 3 s windows (up to 64 frames) take a plain-Python path: the same frames as
-    the numpy rules, for gaps and clicks at every position, non-finite levels included; and
-    the same for the loudness ramp of a push's frames."""
+def test_a_pushs_loudness_ramp_is_the_vectorised_rule(monkeypatch):
+    """Up to 64 frames (a stream's push) the loudness ramp takes a plain-Python path: the same
+    numbers as the numpy rule, for per-frame and single speech levels, non-finite levels and
+    digital silence included."""
     from gesturegen.generation import pauses
     rng = np.random.default_rng(4)
-    ref = SpeechReference(0.0, 60.0)
     windows = []
     for _ in range(200):
         n_frames = int(rng.integers(1, 65))
         db = np.where(np.repeat(rng.random(12) < 0.6, 6)[:n_frames], 62.0, rng.choice([0.0, 30.0, 45.0]))
+        db = db + rng.normal(0.0, 4.0, n_frames)
         db[rng.random(n_frames) < 0.03] = rng.choice([np.nan, np.inf, -np.inf])
         windows.append(db)
-    fast = [speech_activity(np.zeros(db.size), db, fps=FPS, reference=ref) for db in windows]
     levels = [rng.normal(60.0, 5.0, db.size) for db in windows]
     ramps = [level_ramp(db, level_db=lv, below_db=12.0, ramp_db=6.0) for db, lv in zip(windows, levels)]
     ramps1 = [level_ramp(db, level_db=61.5, below_db=12.0, ramp_db=6.0) for db in windows]
+    with pytest.raises(ValueError, match="level_db"):
+        level_ramp(windows[0][:3], level_db=[60.0, 61.0], below_db=12.0, ramp_db=6.0)
     monkeypatch.setattr(pauses, "_FEW_FRAMES", 0)
-    for db, got in zip(windows, fast):
-        np.testing.assert_array_equal(got, speech_activity(np.zeros(db.size), db, fps=FPS, reference=ref))
     for db, lv, got, got1 in zip(windows, levels, ramps, ramps1):
         np.testing.assert_array_equal(got, level_ramp(db, level_db=lv, below_db=12.0, ramp_db=6.0))
         np.testing.assert_array_equal(got1, level_ramp(db, level_db=61.5, below_db=12.0, ramp_db=6.0))
-    assert 0.0 < np.concatenate(ramps).mean() < 1.0                   # both ends of the ramp were met
+    values = np.concatenate(ramps)
+    assert (values == 0.0).any() and (values == 1.0).any() and ((values > 0) & (values < 1)).any()
 
 
 def test_blend_is_the_rotation_halfway_and_leaves_weight_zero_frames_alone():

@@ -152,3 +152,8 @@ def test_decoding_a_few_frames_equals_the_vectorised_decode(rng):
         for k in (1, 2, 3):
             np.testing.assert_array_equal(codec.decode(f[:k], reference_deg=reference), whole[:k])
         np.testing.assert_array_equal(codec.decode(f[0], reference_deg=reference), whole[0])
+    bad = f[:2].copy()
+    bad[1, 0] = np.nan                                  # a NaN decodes to NaNs, as the vectorised path does
+    got = codec.decode(bad, reference_deg=ref)
+    np.testing.assert_array_equal(got[0], codec.decode(f[:1], reference_deg=ref)[0])
+    assert np.isnan(got[1, :3]).all()

@@ -241,7 +241,7 @@ class ArmCodec:
             return f.copy()
         single = f.ndim == 1
         f2 = f[None] if single else f
-        if f2.shape[0] <= _FRAME_BY_FRAME:
+        if f2.shape[0] <= _FRAME_BY_FRAME and np.isfinite(f2).all():     # (non-finite: numpy's NaNs)
             out = self._decode_few(f2, reference_deg)
             return out[0] if single else out
         groups = self._groups()

@@ -101,10 +101,19 @@ def check_settings(config, prefix: str, *, positive: tuple[str, ...] = ()) -> No
             raise ConfigError(f"{prefix}.{name}", "must be > 0")
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """(start, stop) of every run of True in a boolean array."""
-    d = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
+def _runs(values: list, of: bool) -> list[tuple[int, int]]:
+    """(start, stop) of every run of ``of`` in a list of bools (a Python loop: a stream's windows
+    are short, where numpy's cost per call outweighs the work, and a whole file's are fast enough)."""
+    runs, start = [], None
+    for i, v in enumerate(values):
+        if v == of and start is None:
+            start = i
+        elif v != of and start is not None:
+            runs.append((start, i))
+            start = None
+    if start is not None:
+        runs.append((start, len(values)))
+    return runs
 
 
 def speech_activity(pitch_hz, intensity_db, *, fps: float, config: RestConfig | None = None,
@@ -125,54 +134,24 @@ def speech_activity(pitch_hz, intensity_db, *, fps: float, config: RestConfig | 
     np.ndarray [shape=(n,), bool]
     """
     config = RestConfig() if config is None else config
-    if reference is not None and len(intensity_db) <= _FEW_FRAMES:
-        return _speech_activity_few(intensity_db, fps=fps, config=config, reference=reference)
     db = np.asarray(intensity_db, dtype=np.float64)
     ref = speech_reference(pitch_hz, db) if reference is None else reference
     # digital silence (Praat's -300 dB, floored at SILENT_DB) is never speech, whatever the
     # level: a file of silence alone has no voiced frames, and its prior level is its own floor
-    active = np.where(np.isfinite(db), db, -np.inf) > max(ref.level_db - config.below_db, SILENT_DB)
-    n = active.size
-    for a, b in _runs(~active):                       # the gaps between words are speech
-        if a > 0 and b < n and (b - a) < config.min_gap_s * fps:
-            active[a:b] = True
-    for a, b in _runs(active):                        # clicks and breaths are not
-        if (b - a) < config.min_sound_s * fps:
-            active[a:b] = False
-    return active
-
-
-# Up to this many frames (a live stream's window, 3 s at 15 fps) speech_activity runs in
-# Python floats: the same comparisons, without numpy's cost per call.
-_FEW_FRAMES = 64
-
-
-def _speech_activity_few(intensity_db, *, fps: float, config: RestConfig, reference: SpeechReference) -> np.ndarray:
-    """:func:`speech_activity` of a short window against a given reference, in Python."""
-    floor = max(reference.level_db - config.below_db, SILENT_DB)
-    active = [math.isfinite(d) and d > floor for d in np.asarray(intensity_db, dtype=np.float64).tolist()]
+    active = (np.where(np.isfinite(db), db, -np.inf) > max(ref.level_db - config.below_db, SILENT_DB)).tolist()
     n = len(active)
-    for a, b in _list_runs(active, False):               # the gaps between words are speech
+    for a, b in _runs(active, False):                 # the gaps between words are speech
         if a > 0 and b < n and (b - a) < config.min_gap_s * fps:
             active[a:b] = [True] * (b - a)
-    for a, b in _list_runs(active, True):                # clicks and breaths are not
+    for a, b in _runs(active, True):                  # clicks and breaths are not
         if (b - a) < config.min_sound_s * fps:
             active[a:b] = [False] * (b - a)
     return np.array(active, dtype=bool)
 
 
-def _list_runs(values: list, of: bool) -> list[tuple[int, int]]:
-    """(start, stop) of every run of ``of`` in a list of bools (:func:`_runs` of a list)."""
-    runs, start = [], None
-    for i, v in enumerate(values):
-        if v == of and start is None:
-            start = i
-        elif v != of and start is not None:
-            runs.append((start, i))
-            start = None
-    if start is not None:
-        runs.append((start, len(values)))
-    return runs
+# Up to this many frames (a live stream's push) level_ramp runs in Python floats: the same
+# arithmetic, without numpy's cost per call.
+_FEW_FRAMES = 64
 
 
 def _smoothstep(x):
@@ -229,7 +208,7 @@ def rest_weight(active, *, fps: float, config: RestConfig | None = None,
         return float(w)
     w = np.zeros(n)
     t = np.arange(n) / float(fps)
-    for a, b in _runs(~active):
+    for a, b in _runs(active.tolist(), False):
         w[a:b] = _pause_weight(t[a:b], a, b, n, fps=fps, config=config, start_at_rest=start_at_rest)
     if start_at_rest:
         first = _smoothstep(1.0 - t / config.blend_in_s)
