@@ -199,16 +199,24 @@ def test_deterministic_and_input_untouched():
     assert a.dtype == np.float64 and a.shape == x.shape
 
 
+def spiked_arms(n: int, *, seed: int, rng_seed: int, n_spikes: int) -> tuple[np.ndarray, float]:
+    """Smooth arms with ``n_spikes`` frames (away from the ends) jolted by ~12 degrees, and the
+    largest acceleration of the smooth ones as the threshold."""
+    rng = np.random.default_rng(rng_seed)
+    x = smooth_arms(n, seed=seed)
+    threshold = accel_of(x).max()
+    frames = rng.choice(np.arange(5, n - 5), size=n_spikes, replace=False)
+    x[frames] += rng.normal(0.0, 12.0, size=(n_spikes, x.shape[1]))
+    return x, threshold
+
+
 @pytest.mark.parametrize("recheck", [True, False])
 def test_batched_runs_give_the_frames_of_one_at_a_time(monkeypatch, recheck):
     # the loop filters runs of frames ahead and batches their forward kinematics; with runs of
     # one frame it is the algorithm frame by frame: spikes, re-checks and all, bit for bit
     from gesturegen.generation import smoothing
 
-    rng = np.random.default_rng(11)
-    x = smooth_arms(300, seed=7)
-    threshold = accel_of(x).max()
-    x[rng.choice(np.arange(5, 295), size=20, replace=False)] += rng.normal(0.0, 12.0, size=(20, 4))
+    x, threshold = spiked_arms(300, seed=7, rng_seed=11, n_spikes=20)
     batched, spikes_b = smooth_motion(x, planar_wrists, fps=FPS, threshold=threshold, recheck=recheck,
                                       return_spikes=True)
     monkeypatch.setattr(smoothing, "RUN_FRAMES", 1)
@@ -223,10 +231,7 @@ def test_batched_runs_give_the_frames_of_one_at_a_time(monkeypatch, recheck):
 def test_smoothing_the_first_frames_gives_those_frames_of_the_whole(recheck):
     # frames=k smooths frames 0..k-1 and reads the rest only as look-ahead (a stream smooths
     # what its look-ahead allows): spikes included, the same numbers as the whole motion's
-    rng = np.random.default_rng(12)
-    x = smooth_arms(80, seed=3)
-    threshold = accel_of(x).max()
-    x[rng.choice(np.arange(5, 75), size=8, replace=False)] += rng.normal(0.0, 12.0, size=(8, 4))
+    x, threshold = spiked_arms(80, seed=3, rng_seed=12, n_spikes=8)
     whole, spikes = smooth_motion(x, planar_wrists, fps=FPS, threshold=threshold, recheck=recheck,
                                   return_spikes=True)
     assert spikes.any()

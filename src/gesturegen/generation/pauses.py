@@ -155,10 +155,8 @@ _FEW_FRAMES = 64
 
 
 def _smoothstep(x):
-    if isinstance(x, float):                      # one value (a stream's frame): no numpy
-        x = min(max(x, 0.0), 1.0)
-        return x * x * (3.0 - 2.0 * x)
-    x = np.clip(x, 0.0, 1.0)
+    # one value (a stream's frame) is clipped without numpy
+    x = min(max(x, 0.0), 1.0) if isinstance(x, float) else np.clip(x, 0.0, 1.0)
     return x * x * (3.0 - 2.0 * x)
 
 

@@ -140,7 +140,7 @@ class ChainRunner:
         self.stack, self.n_chains, self.gibbs_steps, self.rngs = stack, B, K, rngs
         self.init_noise, self.mean_field_last, self.draws = init_noise, mean_field_last, draws
         self.params = params if params is not None and params.dtype == dt else ChainParams(stack, dt)
-        self._dims = (B, n, m, K, C, V, H, F, Fe, L)
+        self._dims = (B, n, m, K, C, L)             # what _advance and state() read
         self._dt = dt
         # ring buffers holding each frame twice, and one contiguous "last order frames" view per slot
         hist_b, hist_t = seed_state(stack, seed) if state is None else state
@@ -182,7 +182,7 @@ class ChainRunner:
             return self._advance(labels)
 
     def _advance(self, labels: np.ndarray) -> np.ndarray:
-        B, n, m, K, C, V, H, F, Fe, L = self._dims
+        B, n, m, K, C, L = self._dims
         if labels.ndim != 3 or labels.shape[0] != B:
             raise ValueError(f"labels of shape {labels.shape} do not fit {B} chains")
         T = labels.shape[1]
