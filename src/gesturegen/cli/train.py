@@ -26,6 +26,10 @@ def register(sub) -> None:
                         "training speech is closest to the real motion (wrist-speed Hellinger, mean of "
                         "three generation seeds); "
                         "default 1. Restarted runs keep no checkpoint")
+    p.add_argument("--style-model", dest="style_models", action="append", default=[], metavar="MODEL_DIR",
+                   help="a model trained on one style's takes alone (`gesturegen train` of a corpus "
+                        "prepared from them); it generates that style, the model trained here the "
+                        "others (repeatable, one per style)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in MODEL.ckpt")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -49,6 +53,7 @@ def run(args) -> int:
         raise GestureGenError("--resume", "continues one stopped run; use it without --restarts")
     config = load_config(args.config, overrides=parse_overrides(args.settings))
     corpus = Corpus.load(args.corpus)
+    style_models = _style_models(args.style_models, corpus)      # fail now, not after training
     ckpt = checkpoint_path(out)
     if args.restarts > 1:
         from ..evaluation.restarts import train_restarts
@@ -58,6 +63,8 @@ def run(args) -> int:
     else:
         model = train(corpus, config, seed=args.seed, progress=not args.quiet,
                       checkpoint_dir=ckpt, resume=args.resume)
+    for sub in style_models:
+        model = model.with_style_model(sub)
     model.save(out)
     shutil.rmtree(ckpt, ignore_errors=True)
     t = model.training
@@ -67,3 +74,22 @@ def run(args) -> int:
                        if t[f"{name}_recon_error"])
     print(f"model written to {out} ({t['seconds']:.0f} s; final reconstruction error {errors or 'n/a'})")
     return 0
+
+
+def _style_models(paths: list[str], corpus) -> list:
+    """The ``--style-model`` folders, loaded and checked against ``corpus`` before training."""
+    from ..models import GestureModel
+    from ..models.model import style_model_problem
+
+    out, seen = [], {}
+    for path in paths:
+        sub = GestureModel.load(path)
+        problem = style_model_problem(sub, styles=corpus.styles, fps=corpus.fps, arm_space=corpus.arm_space)
+        if problem:
+            raise GestureGenError(path, problem.replace("this model", "the corpus"))
+        style = sub.styles[0]
+        if style in seen:
+            raise GestureGenError(path, f"a second model for the style {style!r} (the first: {seen[style]})")
+        seen[style] = path
+        out.append(sub)
+    return out

@@ -43,4 +43,11 @@ def format_model_info(info: dict) -> str:
                          f"{t['holdout_seconds']:.1f} s held out")
         else:
             lines.append(f"  take      {t['name']}")
+    for style, sub in info.get("style_models", {}).items():
+        c, f = sub["crbm"], sub["fcrbm"]
+        takes = ", ".join(t["name"] for t in sub.get("takes", [])) or "-"
+        seconds = sub.get("train_seconds")
+        lines.append(f"style model {style}: its own CRBM {c['hidden']} hidden, FCRBM {f['hidden']} hidden, "
+                     f"{sub['representation']}"
+                     + (f", {seconds:.1f} s of motion" if seconds is not None else "") + f" ({takes})")
     return "\n".join(lines)
