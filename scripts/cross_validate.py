@@ -3,7 +3,8 @@
     .venv/bin/python scripts/cross_validate.py [--data ../shared/data/zeggs [MORE ...]] [--motion-only DIR ...]
         [--takes MAP.toml] [--whole-takes] [--folds 4] [--fold-s 10]
         [--holdout-s 20] [--representation expmap|euler] [--threshold-cm X] [--train-seeds 0 1]
-        [--gen-seeds 3] [--config CFG.toml] [--set KEY=VALUE ...] [--json OUT.json]
+        [--gen-seeds 3] [--config CFG.toml] [--set KEY=VALUE ...] [--fps 30] [--style-model STYLE ...]
+        [--json OUT.json]
 
 Per fold (:mod:`gesturegen.evaluation.folds`): ``prepare`` with the fold's validation blocks
 held out (one per take with speech; a mirror's pieces at the same times never train), the
@@ -32,23 +33,47 @@ COLUMNS = ("r", "r_min", "std_pct", "hellinger", "max_excess_pct", "max_accel_ra
            "one_step_crbm", "one_step_repeat", "one_step_linear", "original_r", "train_s")
 
 
-def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict) -> dict:
+def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, style_models=()) -> list[dict]:
+    """The fold's rows: the model trained on the fold's corpus, and with ``style_models``
+    (styles) the same model with, for each, a model trained on that style's pieces alone
+    (prepared in the same way) attached: how generation then makes those styles."""
     from gesturegen.data.prepare import prepare
     from gesturegen.evaluation.quality import holdout_quality, one_step_prediction
     from gesturegen.models import train
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        corpus = prepare(fold.data_dir, fold.data_dir.parent / f"corpus{fold.index}",
-                         holdout_files=fold.holdout_files, motion_only=fold.motion_only, takes=fold.takes,
-                         progress=False, **prepare_kw)
+    def prepared(data, name, *, holdout_files, motion_only):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return prepare(data, fold.data_dir.parent / name, holdout_files=holdout_files, motion_only=motion_only,
+                           takes=fold.takes, progress=False, **prepare_kw)
+
+    corpus = prepared(fold.data_dir, f"corpus{fold.index}", holdout_files=fold.holdout_files,
+                      motion_only=fold.motion_only)
     t0 = time.perf_counter()
     model = train(corpus, cfg, seed=train_seed, progress=False)
     seconds = time.perf_counter() - t0
-    q = holdout_quality(corpus, model, seeds=range(gen_seeds))
     o = one_step_prediction(corpus, model)
+    out = [_rows(fold, train_seed, "shared", holdout_quality(corpus, model, seeds=range(gen_seeds)), o, seconds)]
+    if style_models:
+        combined = model
+        for style in style_models:
+            takes = [r for r in corpus.recordings if r.style == style]
+            stems = {r.stem for r in takes}
+            own_corpus = prepared([r.bvh_path for r in takes if r.paired], f"corpus{fold.index}-{style}",
+                                  holdout_files=[f for f in fold.holdout_files if Path(f).stem in stems],
+                                  motion_only=[r.bvh_path for r in takes if not r.paired])
+            t0 = time.perf_counter()
+            combined = combined.with_style_model(train(own_corpus, cfg, seed=train_seed, progress=False))
+            seconds += time.perf_counter() - t0
+        q = holdout_quality(corpus, combined, seeds=range(gen_seeds))
+        out.append(_rows(fold, train_seed, "+".join(style_models) + " own", q, o, seconds))
+    return out
+
+
+def _rows(fold, train_seed: int, model: str, q: dict, o: dict, seconds: float) -> dict:
     rows, ref = q["seeds"], q["reference"]["original"]
-    per_take = [{"fold": fold.index, "train_seed": train_seed, "take": t["recording"], "style": t["style"],
+    per_take = [{"fold": fold.index, "train_seed": train_seed, "model": model, "take": t["recording"],
+                 "style": t["style"],
                  "r": float(np.mean([r["r"] for r in t["seeds"]])), "r_min": float(min(r["r"] for r in t["seeds"])),
                  "std_pct": float(100 * np.mean([r["speed_std_cm_s"] for r in t["seeds"]])
                                   / t["reference"]["original"]["speed_std_cm_s"]),
@@ -57,7 +82,7 @@ def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict) ->
                  "original_r": t["reference"]["original"]["r"],
                  "mismatched_r": t["reference"].get("mismatched", {}).get("r", float("nan"))}
                 for t in q["takes"]]
-    return {"fold": fold.index, "train_seed": train_seed, "per_take": per_take,
+    return {"fold": fold.index, "train_seed": train_seed, "model": model, "per_take": per_take,
             "r": float(np.mean([r["r"] for r in rows])), "r_min": float(min(r["r"] for r in rows)),
             "std_pct": float(100 * np.mean([r["speed_std_cm_s"] for r in rows]) / ref["speed_std_cm_s"]),
             "hellinger": float(np.mean([r["hellinger_speed"] for r in rows])),
@@ -71,22 +96,29 @@ TAKE_COLUMNS = ("r", "r_min", "std_pct", "hellinger", "max_excess_pct", "origina
 
 
 def take_table(rows: list[dict]) -> str:
-    """One row per fold, training seed and validation take."""
-    lines = ["| fold | train seed | take | style | " + " | ".join(TAKE_COLUMNS) + " |",
-             "|" + " --- |" * (len(TAKE_COLUMNS) + 4)]
+    """One row per fold, training seed, model and validation take, then the means per model
+    and take."""
+    head = "| fold | train seed | model | take | style | " + " | ".join(TAKE_COLUMNS) + " |"
+    lines = [head, "|" + " --- |" * (len(TAKE_COLUMNS) + 5)]
     for r in rows:
-        lines.append(f"| {r['fold']} | {r['train_seed']} | {r['take']} | {r['style']} | "
+        lines.append(f"| {r['fold']} | {r['train_seed']} | {r['model']} | {r['take']} | {r['style']} | "
                      + " | ".join(f"{r[c]:.3f}" for c in TAKE_COLUMNS) + " |")
+    for key in dict.fromkeys((r["model"], r["take"]) for r in rows):
+        mine = [r for r in rows if (r["model"], r["take"]) == key]
+        lines.append(f"| mean | | {key[0]} | {key[1]} | {mine[0]['style']} | "
+                     + " | ".join(f"{np.mean([r[c] for r in mine]):.3f}" for c in TAKE_COLUMNS) + " |")
     return "\n".join(lines)
 
 
 def table(rows: list[dict]) -> str:
-    head = "| fold | train seed | " + " | ".join(COLUMNS) + " |"
-    lines = [head, "|" + " --- |" * (len(COLUMNS) + 2)]
+    head = "| fold | train seed | model | " + " | ".join(COLUMNS) + " |"
+    lines = [head, "|" + " --- |" * (len(COLUMNS) + 3)]
     for r in rows:
-        lines.append(f"| {r['fold']} | {r['train_seed']} | " + " | ".join(f"{r[c]:.3f}" for c in COLUMNS) + " |")
-    mean = {c: float(np.mean([r[c] for r in rows])) for c in COLUMNS}
-    lines.append("| mean | | " + " | ".join(f"{mean[c]:.3f}" for c in COLUMNS) + " |")
+        lines.append(f"| {r['fold']} | {r['train_seed']} | {r['model']} | "
+                     + " | ".join(f"{r[c]:.3f}" for c in COLUMNS) + " |")
+    for model in dict.fromkeys(r["model"] for r in rows):
+        mean = {c: float(np.mean([r[c] for r in rows if r["model"] == model])) for c in COLUMNS}
+        lines.append(f"| mean | | {model} | " + " | ".join(f"{mean[c]:.3f}" for c in COLUMNS) + " |")
     return "\n".join(lines)
 
 
@@ -111,29 +143,37 @@ def main(argv=None) -> int:
     ap.add_argument("--gen-seeds", type=int, default=3)
     ap.add_argument("--config", type=Path, default=None)
     ap.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--fps", type=float, default=30.0, help="model frame rate (default 30; the shipped model: 15)")
+    ap.add_argument("--style-model", dest="style_models", action="append", default=[], metavar="STYLE",
+                    help="also measure the model with a model of its own for STYLE, trained on that style's "
+                         "pieces of the fold alone (repeatable)")
     ap.add_argument("--json", type=Path, default=None, help="write the rows and settings here")
     args = ap.parse_args(argv)
 
     cfg = load_config(args.config, overrides=parse_overrides(args.settings))
-    prepare_kw = {"representation": args.representation, "threshold_cm": args.threshold_cm,
+    prepare_kw = {"representation": args.representation, "threshold_cm": args.threshold_cm, "fps": args.fps,
                   "segments": "whole" if args.whole_takes else "gesture"}
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         folds = write_folds(args.data, tmp, n_folds=args.folds, fold_s=args.fold_s, holdout_s=args.holdout_s,
-                            motion_only=args.motion_only, takes=args.takes)
+                            fps=args.fps, motion_only=args.motion_only, takes=args.takes)
         for fold in folds:
             for seed in args.train_seeds:
-                rows.append(run_fold(fold, cfg=cfg, train_seed=seed, gen_seeds=args.gen_seeds, prepare_kw=prepare_kw))
+                got = run_fold(fold, cfg=cfg, train_seed=seed, gen_seeds=args.gen_seeds, prepare_kw=prepare_kw,
+                               style_models=tuple(args.style_models))
+                rows.extend(got)
                 blocks = ", ".join(f"{name} {a:.1f}-{b:.1f} s" for name, (a, b) in fold.blocks.items())
-                print(f"fold {fold.index} ({blocks}), train seed {seed}: r {rows[-1]['r']:.3f}, "
-                      f"std {rows[-1]['std_pct']:.0f} %, Hellinger {rows[-1]['hellinger']:.3f}", file=sys.stderr)
+                for row in got:
+                    print(f"fold {fold.index} ({blocks}), train seed {seed}, {row['model']}: r {row['r']:.3f}, "
+                          f"std {row['std_pct']:.0f} %, Hellinger {row['hellinger']:.3f}", file=sys.stderr)
     print(f"settings: {' '.join(args.settings) or 'defaults'}; representation {args.representation}; "
-          f"{args.gen_seeds} generation seeds per fold")
+          f"{args.fps:g} fps; {args.gen_seeds} generation seeds per fold")
     print(table(rows))
     print()
     print(take_table([t for r in rows for t in r["per_take"]]))
     if args.json is not None:
-        args.json.write_text(json.dumps({"settings": args.settings, "config": cfg.to_dict(),
+        args.json.write_text(json.dumps({"settings": args.settings, "config": cfg.to_dict(), "fps": args.fps,
+                                         "style_models": args.style_models,
                                          "representation": args.representation, "rows": rows}, indent=1))
     return 0
 

@@ -1,0 +1,45 @@
+"""scripts/cross_validate.py on synthetic takes of two styles: per fold the shared model and,
+with --style-model, the same model with a model of the style's own; only that style's
+figures change."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+from _models_synthetic import TINY
+from _synthetic_pairs import _write_pair
+
+SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "cross_validate.py"
+SETS = [x for k, v in {**TINY, "crbm.epochs": 2, "fcrbm.epochs": 2}.items() for x in ("--set", f"{k}={v}")]
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location("cross_validate", SCRIPT)
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    return script
+
+
+def test_style_models_change_only_their_styles_rows(tmp_path, capsys):
+    _write_pair(tmp_path / "data", "067_Speech_2_x_1_0", seed=1)
+    _write_pair(tmp_path / "data", "001_Neutral_0_x_1_0", seed=2)
+    out = tmp_path / "cv.json"
+    assert _script().main(["--data", str(tmp_path / "data"), "--folds", "2", "--fold-s", "2", "--holdout-s", "2",
+                           "--fps", "15", "--gen-seeds", "1", "--style-model", "Speech", "--whole-takes",
+                           "--json", str(out), *SETS]) == 0
+    printed = capsys.readouterr().out
+    assert "15 fps" in printed and "| mean | | Speech own |" in printed
+    res = json.loads(out.read_text())
+    assert res["fps"] == 15 and res["style_models"] == ["Speech"]
+    assert [(r["fold"], r["model"]) for r in res["rows"]] == [(0, "shared"), (0, "Speech own"),
+                                                              (1, "shared"), (1, "Speech own")]
+    for shared, own in zip(res["rows"][::2], res["rows"][1::2]):
+        by_take = {t["style"]: t for t in shared["per_take"]}
+        mine = {t["style"]: t for t in own["per_take"]}
+        assert set(by_take) == set(mine) == {"Neutral", "Speech"}
+        assert mine["Neutral"]["r"] == by_take["Neutral"]["r"]           # the shared model made both
+        assert mine["Neutral"]["std_pct"] == by_take["Neutral"]["std_pct"]
+        assert mine["Speech"]["std_pct"] != by_take["Speech"]["std_pct"]   # its own model made this one
+        assert mine["Speech"]["original_r"] == by_take["Speech"]["original_r"]
