@@ -132,12 +132,18 @@ def test_a_style_model_of_a_style_the_model_does_not_know_is_refused(data, model
         models[1].with_style_model(own)
 
 
-def test_a_damaged_style_model_entry_is_a_model_error(models, tmp_path):
+@pytest.mark.parametrize("damage, match", [
+    (lambda e: e.update(prefix="nothing."), "arrays missing"),
+    (lambda e: e.update(fps=e["fps"] * 2), r"its style model for 'Speech': it runs at \d+ fps, this model at"),
+    (lambda e: (e["label_layout"].update(styles=["Foo"]), e.update(default_style="Foo")),
+     "its style model for 'Speech': its style 'Foo' is not one of this model's: Neutral, Speech"),
+])
+def test_a_damaged_style_model_entry_is_a_model_error(models, tmp_path, damage, match):
     folder = models[2].save(tmp_path / "m")
     meta = json.loads((folder / "model.json").read_text())
-    meta["style_models"][0]["prefix"] = "nothing."
+    damage(meta["style_models"][0])
     (folder / "model.json").write_text(json.dumps(meta))
-    with pytest.raises(ModelError, match="arrays missing"):
+    with pytest.raises(ModelError, match=match):
         GestureModel.load(folder)
 
 
@@ -158,8 +164,9 @@ def test_train_refuses_a_style_model_before_training(data, models, tmp_path, cap
     neutral = train(_build([data / "neutral"], holdout_s=2.0), tiny_config(crbm__epochs=1, fcrbm__epochs=1),
                     seed=0, progress=False).save(tmp_path / "neutral_model")
     out = tmp_path / "model"
-    for extra in ([str(neutral)], [str(models[2].save(tmp_path / "combined"))]):
+    for extra, says in (([str(neutral)], "its style 'Neutral' is not one of the corpus's: Speech"),
+                        ([str(models[2].save(tmp_path / "combined"))], "must know exactly one style")):
         assert main(["train", str(corpus_dir), "-o", str(out), "--quiet", "--style-model", *extra, *SETS]) == 2
         err = capsys.readouterr().err.strip().splitlines()
-        assert len(err) == 1 and err[0].startswith(f"error: {extra[0]}: ") and "style" in err[0]
+        assert len(err) == 1 and err[0].startswith(f"error: {extra[0]}: ") and says in err[0]
         assert not out.exists()

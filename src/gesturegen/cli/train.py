@@ -84,9 +84,10 @@ def _style_models(paths: list[str], corpus) -> list:
     out, seen = [], {}
     for path in paths:
         sub = GestureModel.load(path)
-        problem = style_model_problem(sub, styles=corpus.styles, fps=corpus.fps, arm_space=corpus.arm_space)
+        problem = style_model_problem(sub, styles=corpus.styles, fps=corpus.fps, arm_space=corpus.arm_space,
+                                      other="the corpus")
         if problem:
-            raise GestureGenError(path, problem.replace("this model", "the corpus"))
+            raise GestureGenError(path, problem)
         style = sub.styles[0]
         if style in seen:
             raise GestureGenError(path, f"a second model for the style {style!r} (the first: {seen[style]})")

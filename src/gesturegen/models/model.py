@@ -354,8 +354,8 @@ class GestureModel(ArmSpaceFields):
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> GestureModel:
-        """Read a model folder written by :meth:`save`, or by a gesturegen writing format
-        version 1 or 2 (no pickle); ModelError when it is not one."""
+        """Read a model folder written by :meth:`save` (format version 3), or by a gesturegen
+        writing version 1 or 2 (no pickle); ModelError when it is not one."""
         meta, arrays = read_folder(path, "model", fmt=FORMAT, version=READABLE_VERSIONS, error=ModelError,
                                    what="model", remedy="train the model again with this gesturegen "
                                                         "(`gesturegen train CORPUS -o MODEL`)")
@@ -372,7 +372,7 @@ class GestureModel(ArmSpaceFields):
             try:
                 model._attach(sub)
             except ConfigError as exc:
-                raise ModelError(path, f"its style model for {e.get('style')!r} {exc.message}") from None
+                raise ModelError(path, f"its style model for {e.get('style')!r}: {exc.message}") from None
         return model
 
     @classmethod
@@ -413,20 +413,21 @@ class GestureModel(ArmSpaceFields):
             raise ModelError(path, f"model files are inconsistent ({exc}); train the model again") from None
 
 
-def style_model_problem(sub: GestureModel, *, styles, fps: float, arm_space: ArmSpace) -> str | None:
-    """What keeps ``sub`` from generating one of ``styles`` for a model (or corpus) of this
-    frame rate and arm space, or None: it must know one of those styles alone, have no style
-    models of its own, and move the same skeleton's same arm channels at the same rate."""
+def style_model_problem(sub: GestureModel, *, styles, fps: float, arm_space: ArmSpace,
+                        other: str = "this model") -> str | None:
+    """What keeps ``sub`` from generating one of ``styles`` for ``other`` (a model or a
+    corpus) of this frame rate and arm space, or None: it must know one of those styles alone,
+    have no style models of its own, and move the same skeleton's arm channels at the same rate."""
     if len(sub.styles) != 1 or sub.style_models:
         return (f"a style model must know exactly one style and have no style models of its own; "
                 f"this one knows {', '.join(sub.styles)}")
     if sub.styles[0] not in styles:
-        return f"its style {sub.styles[0]!r} is not one of this model's: {', '.join(styles)}"
+        return f"its style {sub.styles[0]!r} is not one of {other}'s: {', '.join(styles)}"
     if abs(sub.fps - fps) > 1e-9 * fps:
-        return f"it runs at {sub.fps:g} fps, this model at {fps:g}"
+        return f"it runs at {sub.fps:g} fps, {other} at {fps:g}"
     if sub.skeleton.channel_names != arm_space.skeleton.channel_names \
             or sub.channel_names != arm_space.channel_names:
-        return "it moves another skeleton or other arm channels than this model"
+        return f"it moves another skeleton or other arm channels than {other}"
     return None
 
 
