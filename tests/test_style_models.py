@@ -17,6 +17,7 @@ from gesturegen.errors import ConfigError, ModelError
 from gesturegen.generation import GestureStream, generate, generate_many, seed_frames, stream_motion
 from gesturegen.generation.generate import generate_batch
 from gesturegen.models import GestureModel, train
+from gesturegen.motion.bvh import read_bvh
 
 SPEECH, NEUTRAL = "067_Speech_2_x_1_0", "001_Neutral_0_x_1_0"
 SETS = [x for k, v in {**TINY, "crbm.epochs": 3, "fcrbm.epochs": 3}.items() for x in ("--set", f"{k}={v}")]
@@ -170,3 +171,20 @@ def test_train_refuses_a_style_model_before_training(data, models, tmp_path, cap
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith(f"error: {extra[0]}: ") and says in err[0]
         assert not out.exists()
+
+
+def test_the_cli_generates_a_style_with_its_own_model_one_file_or_many(models, data, wav, tmp_path):
+    _, own, combined = models
+    mdir = combined.save(tmp_path / "model")
+    one = tmp_path / "one.bvh"
+    assert main(["generate", str(wav), "-o", str(one), "--model", str(mdir), "--style", "Speech",
+                 "--seed", "2"]) == 0
+    want = generate(own, wav, seed=2)
+    np.testing.assert_allclose(read_bvh(one).values, want.values, atol=1e-3)      # the BVH's decimals
+    out = tmp_path / "many"
+    assert main(["generate", str(data / "speech"), str(data / "neutral"), "-o", f"{out}/", "--model", str(mdir),
+                 "--style", "Speech", "--seed", "2", "--workers", "1"]) == 0
+    files = sorted(out.rglob("*.bvh"))
+    assert len(files) == 2
+    speech = next(f for f in files if f.stem == SPEECH)
+    np.testing.assert_allclose(read_bvh(speech).values, want.values, atol=1e-3)

@@ -171,6 +171,7 @@ def run(args: argparse.Namespace) -> int:
     model_dir = args.model if args.model else default_model_path()
     model = GestureModel.load(model_dir)
     style = model.resolve_style(args.style, option="--style")      # before any work
+    model = model.for_style(style)          # the style's own model where it has one
     correlation = _load_curve(correlation) if isinstance(correlation, Path) else correlation
     smooth = False if args.no_smooth else "paper" if args.paper_smoothing else True
     pauses = {"retime": not args.no_retime, "rest": False if args.no_rest else None,
