@@ -4,7 +4,7 @@
         [--takes MAP.toml] [--whole-takes] [--folds 4] [--fold-s 10]
         [--holdout-s 20] [--representation expmap|euler] [--threshold-cm X] [--train-seeds 0 1]
         [--gen-seeds 3] [--config CFG.toml] [--set KEY=VALUE ...] [--fps 30] [--style-model STYLE ...]
-        [--json OUT.json]
+        [--calibrate-emphasis [hellinger|std]] [--emphasis-scales S ...] [--max-excess PCT] [--json OUT.json]
 
 Per fold (:mod:`gesturegen.evaluation.folds`): ``prepare`` with the fold's validation blocks
 held out (one per take with speech; a mirror's pieces at the same times never train), the
@@ -33,11 +33,15 @@ COLUMNS = ("r", "r_min", "std_pct", "hellinger", "max_excess_pct", "max_accel_ra
            "one_step_crbm", "one_step_repeat", "one_step_linear", "original_r", "train_s")
 
 
-def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, style_models=()) -> list[dict]:
-    """The fold's rows: the model trained on the fold's corpus, and with ``style_models``
+def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, style_models=(),
+             calibrate: str | None = None, calibrate_kw: dict | None = None) -> list[dict]:
+    """The fold's rows: the model trained on the fold's corpus; with ``calibrate`` the same
+    model with its emphasis strength calibrated per style on the fold's training speech
+    (:func:`gesturegen.evaluation.calibration.calibrate_emphasis`); and with ``style_models``
     (styles) the same model with, for each, a model trained on that style's pieces alone
     (prepared in the same way) attached: how generation then makes those styles."""
     from gesturegen.data.prepare import prepare
+    from gesturegen.evaluation.calibration import calibrate_emphasis
     from gesturegen.evaluation.quality import holdout_quality, one_step_prediction
     from gesturegen.models import train
 
@@ -54,6 +58,14 @@ def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, st
     seconds = time.perf_counter() - t0
     o = one_step_prediction(corpus, model)
     out = [_rows(fold, train_seed, "shared", holdout_quality(corpus, model, seeds=range(gen_seeds)), o, seconds)]
+    if calibrate:
+        t0 = time.perf_counter()
+        calibrated, report = calibrate_emphasis(corpus, model, criterion=calibrate, **(calibrate_kw or {}))
+        took = time.perf_counter() - t0
+        q = holdout_quality(corpus, calibrated, seeds=range(gen_seeds))
+        out.append(_rows(fold, train_seed, f"calibrated ({calibrate})", q, o, seconds + took))
+        out[-1]["emphasis_scale"] = dict(calibrated.emphasis_scale)
+        out[-1]["calibration"] = report
     if style_models:
         combined = model
         for style in style_models:
@@ -147,8 +159,20 @@ def main(argv=None) -> int:
     ap.add_argument("--style-model", dest="style_models", action="append", default=[], metavar="STYLE",
                     help="also measure the model with a model of its own for STYLE, trained on that style's "
                          "pieces of the fold alone (repeatable)")
+    ap.add_argument("--calibrate-emphasis", nargs="?", const="hellinger", default=None,
+                    choices=("hellinger", "std"),
+                    help="also measure the model with its emphasis strength calibrated per style on the "
+                         "fold's training speech (by the speed histogram's Hellinger distance, default, or "
+                         "the speed std)")
+    ap.add_argument("--emphasis-scales", type=float, nargs="+", default=None, metavar="SCALE",
+                    help="the scales the calibration tries (default: the package's)")
+    ap.add_argument("--max-excess", type=float, default=None, metavar="PCT",
+                    help="the calibration's bound on the training speech's excess over the training range "
+                         "(default: none)")
     ap.add_argument("--json", type=Path, default=None, help="write the rows and settings here")
     args = ap.parse_args(argv)
+    calibrate_kw = {k: v for k, v in (("scales", args.emphasis_scales), ("max_excess_pct", args.max_excess))
+                    if v is not None}
 
     cfg = load_config(args.config, overrides=parse_overrides(args.settings))
     prepare_kw = {"representation": args.representation, "threshold_cm": args.threshold_cm, "fps": args.fps,
@@ -160,12 +184,14 @@ def main(argv=None) -> int:
         for fold in folds:
             for seed in args.train_seeds:
                 got = run_fold(fold, cfg=cfg, train_seed=seed, gen_seeds=args.gen_seeds, prepare_kw=prepare_kw,
-                               style_models=tuple(args.style_models))
+                               style_models=tuple(args.style_models), calibrate=args.calibrate_emphasis,
+                               calibrate_kw=calibrate_kw)
                 rows.extend(got)
                 blocks = ", ".join(f"{name} {a:.1f}-{b:.1f} s" for name, (a, b) in fold.blocks.items())
                 for row in got:
+                    scales = "".join(f", {st} emphasis x{v:g}" for st, v in row.get("emphasis_scale", {}).items())
                     print(f"fold {fold.index} ({blocks}), train seed {seed}, {row['model']}: r {row['r']:.3f}, "
-                          f"std {row['std_pct']:.0f} %, Hellinger {row['hellinger']:.3f}", file=sys.stderr)
+                          f"std {row['std_pct']:.0f} %, Hellinger {row['hellinger']:.3f}{scales}", file=sys.stderr)
     print(f"settings: {' '.join(args.settings) or 'defaults'}; representation {args.representation}; "
           f"{args.fps:g} fps; {args.gen_seeds} generation seeds per fold")
     print(table(rows))
@@ -173,7 +199,7 @@ def main(argv=None) -> int:
     print(take_table([t for r in rows for t in r["per_take"]]))
     if args.json is not None:
         args.json.write_text(json.dumps({"settings": args.settings, "config": cfg.to_dict(), "fps": args.fps,
-                                         "style_models": args.style_models,
+                                         "style_models": args.style_models, "calibration": calibrate_kw,
                                          "representation": args.representation, "rows": rows}, indent=1))
     return 0
 

@@ -73,8 +73,16 @@ def test_the_applied_gain_rises_smoothly_after_a_step_of_the_loudness():
     assert Emphasiser(fps=FPS, config=EmphasisConfig(gain_s=0)).beta == 1.0      # 0: frame by frame
 
 
+def test_the_scale_multiplies_both_gains():
+    db = np.array([70.0, 64.0, 58.0, 0.0])
+    base = emphasis_gain(db, level_db=70.0)
+    np.testing.assert_allclose(emphasis_gain(db, level_db=70.0, config=EmphasisConfig(scale=1.5)), 1.5 * base,
+                               rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(emphasis_gain(db, level_db=70.0, config=EmphasisConfig(scale=1.0)), base)
+
+
 @pytest.mark.parametrize("kwargs", [{"low": -0.1}, {"range_db": 0}, {"centre_s": 0}, {"high": float("nan")},
-                                    {"below_db": True}])
+                                    {"below_db": True}, {"scale": 0}])
 def test_bad_settings(kwargs):
     with pytest.raises(ConfigError):
         EmphasisConfig(**kwargs)
@@ -136,3 +144,32 @@ def test_options_the_cli_and_a_stream(model, loud_and_soft, tmp_path):
 
     np.testing.assert_array_equal(stream(x.size), stream(1733))     # emphasis live: cut-independent
     assert np.abs(stream(1600) - stream(1600, emphasis=False)).max() > 0.5
+
+
+def test_a_models_emphasis_scale_reaches_every_way_of_generating(model, loud_and_soft, tmp_path):
+    path, soft_samples = loud_and_soft
+    style = model.default_style
+    stronger = model.with_emphasis_scale({style: 1.5})
+    assert model.emphasis_scale == {} and stronger.emphasis_scale == {style: 1.5}
+    opts = dict(seed=1, fps=model.fps, smooth=False, retime=False, rest=False)
+    np.testing.assert_array_equal(generate(model.with_emphasis_scale({style: 1.0}), path, **opts).values,
+                                  generate(model, path, **opts).values)
+    n = int(round(9.0 * model.fps))
+    loud = ~soft_samples[np.minimum((np.arange(n) * SR / model.fps).astype(int), soft_samples.size - 1)]
+    loud[: int(model.fps)] = False
+    plain, strong = _speed(model, generate(model, path, **opts)), _speed(model, generate(stronger, path, **opts))
+    assert strong[loud].mean() > 1.3 * plain[loud].mean()
+    x, sr = sf.read(path)
+    live = GestureStream(stronger, sr=sr, seed=3)
+    frames = np.concatenate([live.push(x[a:a + 1600]) for a in range(0, x.size, 1600)] + [live.close()])
+    plain_live = GestureStream(model, sr=sr, seed=3)
+    plain_frames = np.concatenate([plain_live.push(x[a:a + 1600]) for a in range(0, x.size, 1600)]
+                                  + [plain_live.close()])
+    assert np.abs(frames - plain_frames).max() > 0.5
+    back = type(model).load(stronger.save(tmp_path / "m"))
+    assert back.emphasis_scale == {style: 1.5} and back.describe()["emphasis_scale"] == {style: 1.5}
+    np.testing.assert_array_equal(generate(back, path, **opts).values, generate(stronger, path, **opts).values)
+    with pytest.raises(ConfigError, match="unknown style 'Foo'"):
+        model.with_emphasis_scale({"Foo": 1.2})
+    with pytest.raises(ConfigError, match="must be a number > 0"):
+        model.with_emphasis_scale({style: 0.0})

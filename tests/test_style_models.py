@@ -152,7 +152,8 @@ def test_train_attaches_style_models(data, models, wav, tmp_path, capsys):
     corpus_dir = _build([data / "speech", data / "neutral"], holdout_s=2.0).save(tmp_path / "corpus")
     own_dir = models[1].save(tmp_path / "speech_model")
     out = tmp_path / "model"
-    assert main(["train", str(corpus_dir), "-o", str(out), "--quiet", "--style-model", str(own_dir), *SETS]) == 0
+    assert main(["train", str(corpus_dir), "-o", str(out), "--quiet", "--no-calibrate", "--style-model", str(own_dir),
+                 *SETS]) == 0
     capsys.readouterr()
     back = GestureModel.load(out)
     np.testing.assert_array_equal(generate(back, wav, seed=2, style="Speech").values,

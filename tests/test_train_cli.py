@@ -86,7 +86,7 @@ def test_bad_toml_raises_config_error(tmp_path):
 # ---------------------------------------------------------------------- the command
 def test_cli_trains_a_loadable_model_and_records_the_config(corpus_dir, tmp_path, capsys):
     out = tmp_path / "model"
-    rc = main(["train", str(corpus_dir), "-o", str(out), "--seed", "3", "--quiet"] + _args(*SETS))
+    rc = main(["train", str(corpus_dir), "-o", str(out), "--no-calibrate", "--seed", "3", "--quiet"] + _args(*SETS))
     assert rc == 0, capsys.readouterr().err
     model = GestureModel.load(out)
     assert model.train_config["crbm"]["epochs"] == 4 and model.train_config["fcrbm"]["factors"] == 8
@@ -99,7 +99,7 @@ def test_cli_reads_a_toml_config(corpus_dir, tmp_path, capsys):
     toml.write_text("[crbm]\nepochs = 2\n[fcrbm]\nepochs = 1\n")
     out = tmp_path / "model"
     sets = [s for s in SETS if not s.split("=")[0].endswith("epochs")]
-    assert main(["train", str(corpus_dir), "-o", str(out), "--config", str(toml), "--quiet"] + _args(*sets)) == 0
+    assert main(["train", str(corpus_dir), "-o", str(out), "--no-calibrate", "--config", str(toml), "--quiet"] + _args(*sets)) == 0
     assert GestureModel.load(out).train_config["crbm"]["epochs"] == 2
 
 
@@ -111,7 +111,7 @@ def test_cli_reads_a_toml_config(corpus_dir, tmp_path, capsys):
 ])
 def test_cli_errors_are_one_line_and_write_nothing(corpus_dir, tmp_path, capsys, extra, match):
     out = tmp_path / "model"
-    rc = main(["train", str(corpus_dir), "-o", str(out), "--quiet"] + _args(*SETS) + extra)
+    rc = main(["train", str(corpus_dir), "-o", str(out), "--no-calibrate", "--quiet"] + _args(*SETS) + extra)
     err = capsys.readouterr().err
     assert rc == 2
     assert err.startswith("error: ") and err.count("\n") == 1 and match in err
@@ -225,8 +225,37 @@ def test_cli_resume_continues_an_interrupted_run(corpus_dir, corpus, tmp_path, c
 
     with pytest.raises(_Stop):
         train(corpus, cfg, seed=0, progress=False, checkpoint_dir=checkpoint_path(out), on_epoch=stop)
-    args = ["train", str(corpus_dir), "-o", str(out), "--quiet", "--resume"] + _args(*SETS, "checkpoint_every=1")
+    args = ["train", str(corpus_dir), "-o", str(out), "--quiet", "--resume", "--no-calibrate"] + _args(*SETS, "checkpoint_every=1")
     assert main(args) == 0, capsys.readouterr().err
     whole = train(corpus, cfg, seed=0, progress=False)
     for k, v in _params(GestureModel.load(out)).items():
         np.testing.assert_array_equal(v, _params(whole)[k], err_msg=k)
+
+
+def test_cli_calibrates_each_styles_emphasis_on_the_training_speech(tmp_path, capsys):
+    import warnings
+
+    from _synthetic_pairs import _write_pair
+
+    from gesturegen.data.prepare import prepare
+
+    _write_pair(tmp_path / "data", "take1", seed=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        prepare(tmp_path / "data", tmp_path / "corpus", threshold_cm=0.0, progress=False)
+    out = tmp_path / "model"
+    assert main(["train", str(tmp_path / "corpus"), "-o", str(out), "--quiet"] + _args(*SETS)) == 0
+    model = GestureModel.load(out)
+    report = model.training["emphasis_calibration"]
+    (style,) = model.styles
+    chosen = report["styles"][style]["chosen"]
+    assert model.emphasis_scale == {style: chosen} and chosen in report["scales"]
+    assert f"emphasis strength calibrated on the training speech: {style} x{chosen:g}" in capsys.readouterr().out
+    (tmp_path / "data" / "take1.wav").unlink()                     # the speech gone: an error before training
+    again = tmp_path / "again"
+    assert main(["train", str(tmp_path / "corpus"), "-o", str(again), "--quiet"] + _args(*SETS)) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "take1.wav" in err[0] and "--no-calibrate" in err[0] and not again.exists()
+    assert main(["train", str(tmp_path / "corpus"), "-o", str(again), "--quiet", "--no-calibrate"]
+                + _args(*SETS)) == 0
+    assert GestureModel.load(again).emphasis_scale == {}

@@ -219,7 +219,7 @@ def _run_bulk(args, model, pairs, out_dir: Path, *, correlation, smooth, style, 
 
     options = dict(pose=seed_frames(model, args.initial_pose), correlation=correlation,
                    gibbs_steps=check_gibbs_steps(args.gibbs_steps), smooth=smooth, style=style,
-                   pauses=check_pauses(model, initial_pose=args.initial_pose, **pauses), fps=fps,
+                   pauses=check_pauses(model, initial_pose=args.initial_pose, style=style, **pauses), fps=fps,
                    render=_render_preview if args.video else None)
     batch_size = BATCH_SIZE if args.batch_size is None else args.batch_size
     jobs = [FileJob(s, s, bvh, mp4, args.seed) for s, (bvh, mp4) in zip(args.speech, pairs)]

@@ -30,6 +30,9 @@ def register(sub) -> None:
                    help="a model trained on one style's takes alone (`gesturegen train` of a corpus "
                         "prepared from them); it generates that style, the model trained here the "
                         "others (repeatable, one per style)")
+    p.add_argument("--no-calibrate", action="store_true",
+                   help="leave every style's emphasis strength at 1 instead of calibrating it on the "
+                        "training speech (gesturegen.evaluation.calibration)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in MODEL.ckpt")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -54,6 +57,8 @@ def run(args) -> int:
     config = load_config(args.config, overrides=parse_overrides(args.settings))
     corpus = Corpus.load(args.corpus)
     style_models = _style_models(args.style_models, corpus)      # fail now, not after training
+    if not args.no_calibrate:
+        _check_speech(corpus)
     ckpt = checkpoint_path(out)
     if args.restarts > 1:
         from ..evaluation.restarts import train_restarts
@@ -65,6 +70,14 @@ def run(args) -> int:
                       checkpoint_dir=ckpt, resume=args.resume)
     for sub in style_models:
         model = model.with_style_model(sub)
+    if not args.no_calibrate:
+        from ..evaluation.calibration import calibrate_emphasis
+
+        model, report = calibrate_emphasis(corpus, model)
+        model.training["emphasis_calibration"] = report
+        chosen = ", ".join(f"{st} x{got['chosen']:g}" for st, got in report["styles"].items())
+        if chosen:
+            print(f"emphasis strength calibrated on the training speech: {chosen}")
     model.save(out)
     shutil.rmtree(ckpt, ignore_errors=True)
     t = model.training
@@ -94,3 +107,14 @@ def _style_models(paths: list[str], corpus) -> list:
         seen[style] = path
         out.append(sub)
     return out
+
+
+def _check_speech(corpus) -> None:
+    """The calibration generates for the corpus's training speech: its files must still be
+    where ``prepare`` found them (checked before training)."""
+    paired = {seg.recording for seg in corpus.train_segments(paired=True)}
+    for r in corpus.recordings:
+        if r.stem in paired and (r.audio_path is None or not Path(r.audio_path).is_file()):
+            raise GestureGenError(r.audio_path or r.stem, "the corpus's training speech is needed to calibrate "
+                                                          "the emphasis strength and is not there; put it back, "
+                                                          "or train with --no-calibrate")

@@ -171,7 +171,8 @@ def training_reference(corpus) -> dict:
     """What :func:`training_check` compares a model with, independent of the model: the speech
     of every training segment of a take with speech, its take's style, and the wrist
     positions of its real arm motion on the neutral body (as generation places the arms),
-    with the speed-histogram bins they set."""
+    with the speed-histogram bins they set, and the range of every arm feature over all
+    training segments (``range``: lowest and highest)."""
     fps = float(corpus.fps)
     recs = {r.stem: r for r in corpus.recordings}
     cache, speech, real, styles = {}, [], [], []
@@ -181,7 +182,9 @@ def training_reference(corpus) -> dict:
         full = corpus.arm_space.merge(corpus.arm_degrees(seg.motion))
         real.append(M.wrist_positions(Motion(corpus.skeleton, full, 1.0 / fps), corpus.wrist_joints))
     edges = M.histogram_edges(np.concatenate([M.wrist_speed(p, fps=fps) for p in real]))
-    return {"speech": speech, "styles": styles, "real_positions": real, "edges": edges}
+    train = np.concatenate([s.motion for s in corpus.train_segments()])
+    return {"speech": speech, "styles": styles, "real_positions": real, "edges": edges,
+            "range": (train.min(axis=0), train.max(axis=0))}
 
 
 def training_check(corpus, model, *, seed: int = 0, gibbs_steps: int = GIBBS_STEPS,
@@ -201,10 +204,16 @@ def training_check(corpus, model, *, seed: int = 0, gibbs_steps: int = GIBBS_STE
 
     Returns
     -------
-    dict with ``speed_std_ratio``, ``hellinger_speed`` and ``frames``.
+    dict with ``speed_std_ratio``, ``hellinger_speed``, ``frames`` and ``max_excess_pct``:
+    how far the generated arm features go beyond their training range, in percent of it (as
+    :func:`holdout_quality` measures it; 0 within the range).
     """
     ref = training_reference(corpus) if reference is None else reference
     fps = float(corpus.fps)
+    lo, hi = ref["range"] if "range" in ref else training_reference(corpus)["range"]
+    span = np.maximum(hi - lo, 1e-9)
+    cols = np.asarray(corpus.arm_space.channel_index)
+    excess = 0.0
     real, made = [], []
     generate = generator_for(model)
     styles = ref.get("styles") or [None] * len(ref["speech"])
@@ -214,12 +223,14 @@ def training_check(corpus, model, *, seed: int = 0, gibbs_steps: int = GIBBS_STE
         n = min(gen.n_frames, pos.shape[0])
         real.append(M.wrist_speed(pos[:n], fps=fps))
         made.append(M.wrist_speed(M.wrist_positions(gen, corpus.wrist_joints)[:n], fps=fps))
+        arms = corpus.arm_space.codec.encode(gen.values[:n][:, cols])
+        excess = max(excess, float((np.maximum(lo - arms, arms - hi) / span).max()))
     real, made = np.concatenate(real), np.concatenate(made)
     edges = ref["edges"]
     return {"speed_std_ratio": float(made.sum(axis=1).std() / max(real.sum(axis=1).std(), 1e-12)),
             "hellinger_speed": float(M.hellinger_distance(M.histogram(made, bin_edges=edges),
                                                           M.histogram(real, bin_edges=edges))),
-            "frames": int(real.shape[0])}
+            "frames": int(real.shape[0]), "max_excess_pct": 100 * max(excess, 0.0)}
 
 
 def one_step_prediction(corpus, model, *, steps: int = 30) -> dict:

@@ -52,6 +52,10 @@ class EmphasisConfig:
     gain_s : float
         Time constant of each of the two averages the gain follows the loudness through, in
         seconds (0: the gain follows it frame by frame).
+    scale : float
+        Multiplies both gains: a style's strength of strokes, which a model may carry per
+        style (``GestureModel.emphasis_scale``, calibrated on its training speech by
+        :func:`gesturegen.evaluation.calibration.calibrate_emphasis`); 1 by default.
     """
 
     below_db: float = 12.0
@@ -60,9 +64,10 @@ class EmphasisConfig:
     high: float = 1.15
     centre_s: float = 0.5
     gain_s: float = 0.05
+    scale: float = 1.0
 
     def __post_init__(self):
-        check_settings(self, "emphasis", positive=("range_db", "centre_s"))
+        check_settings(self, "emphasis", positive=("range_db", "centre_s", "scale"))
 
 
 def emphasis_gain(intensity_db, *, level_db, config: EmphasisConfig | None = None) -> np.ndarray:
@@ -70,7 +75,7 @@ def emphasis_gain(intensity_db, *, level_db, config: EmphasisConfig | None = Non
     number, or one per frame as a stream knows it)."""
     config = EmphasisConfig() if config is None else config
     e = level_ramp(intensity_db, level_db=level_db, below_db=config.below_db, ramp_db=config.range_db)
-    return config.low + (config.high - config.low) * e
+    return config.scale * (config.low + (config.high - config.low) * e)
 
 
 def _smoothing(time_s: float, fps: float) -> float:

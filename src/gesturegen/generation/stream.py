@@ -152,7 +152,8 @@ class GestureStream:
         self.fps = float(model.fps)
         self._steps = check_gibbs_steps(gibbs_steps)
         self._smooth = check_smooth(smooth)
-        self._pauses = check_pauses(model, retime=retime, rest=rest, emphasis=emphasis, initial_pose=initial_pose)
+        self._pauses = check_pauses(model, retime=retime, rest=rest, emphasis=emphasis, initial_pose=initial_pose,
+                                    style=self.style)
         self._retimer = Retimer(fps=self.fps, config=self._pauses.retime_config)
         self._emphasiser = Emphasiser(fps=self.fps, config=self._pauses.emphasis_config)
         self._block = int(block_frames)

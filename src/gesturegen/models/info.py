@@ -31,6 +31,9 @@ def format_model_info(info: dict) -> str:
         f"layers      CRBM {c['hidden']} hidden, order {c['order']}; FCRBM {f['hidden']} hidden, order "
         f"{f['order']}, {f['factors']} factors; {info['labels']} label columns",
     ]
+    if info.get("emphasis_scale"):
+        lines.append("emphasis    " + ", ".join(f"{st} x{v:g}" for st, v in info["emphasis_scale"].items())
+                     + " (strength of the strokes per style, calibrated on the training speech)")
     if info.get("train_seconds") is not None:
         lines.append(f"training    {info['train_seconds']:.1f} s of motion"
                      + (f", {info['training_seconds']:.0f} s to train" if info.get("training_seconds") else "")

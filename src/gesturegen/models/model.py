@@ -47,7 +47,7 @@ from .hfcrbm import HFCRBM
 
 FORMAT = "gesturegen-model"
 FORMAT_VERSION = 3        # 2: the arm space and label layout as objects, styles, per-frame pool styles;
-#                           3: style models
+#                           3: style models, emphasis scales
 READABLE_VERSIONS = (1, 2, 3)
 _STYLE_PREFIX = "style{}."
 _POOL_ARRAYS = ("correlations", "prosody", "pool_style")
@@ -102,13 +102,18 @@ class GestureModel(ArmSpaceFields):
     style_models : Mapping[str, GestureModel]
         For some of :attr:`styles` (often none), the model that generates that style: one
         trained on that style's takes alone (:meth:`with_style_model`, :meth:`for_style`).
+    emphasis_scale : Mapping[str, float]
+        For some of :attr:`styles`, the strength of the emphasis stage's strokes
+        (``EmphasisConfig.scale``; 1 for a style not listed), calibrated on the training
+        speech (:func:`gesturegen.evaluation.calibration.calibrate_emphasis`).
     """
 
     def __init__(self, stack: HFCRBM, *, fps: float, arm_space: ArmSpace, label_layout: LabelLayout,
                  correlations, prosody=None, pool_style=None, default_style: str | None = None,
                  corpus_config: dict | None = None, corpus_summary: dict | None = None,
                  train_config: dict | None = None, training: dict | None = None, version: str | None = None,
-                 style_models: Mapping[str, GestureModel] | None = None):
+                 style_models: Mapping[str, GestureModel] | None = None,
+                 emphasis_scale: Mapping[str, float] | None = None):
         self.stack = stack
         self.fps = float(fps)
         self.arm_space = arm_space
@@ -147,6 +152,7 @@ class GestureModel(ArmSpaceFields):
         self.style_models: dict[str, GestureModel] = {}
         for sub in (style_models or {}).values():
             self._attach(sub)
+        self.emphasis_scale = self._checked_scales(emphasis_scale or {})
 
     @classmethod
     def from_corpus(cls, stack: HFCRBM, corpus, *, train_config: dict | None = None,
@@ -237,6 +243,25 @@ class GestureModel(ArmSpaceFields):
         out._attach(style_model)
         return out
 
+    def with_emphasis_scale(self, scales: Mapping[str, float]) -> GestureModel:
+        """A copy of this model whose emphasis stage uses ``scales[style]`` as the strength of
+        that style's strokes (``EmphasisConfig.scale``), the other styles keeping theirs.
+        The copy shares this model's arrays. ConfigError for an unknown style or a scale that
+        is not a positive number."""
+        out = copy.copy(self)
+        out.emphasis_scale = {**self.emphasis_scale, **self._checked_scales(scales)}
+        return out
+
+    def _checked_scales(self, scales: Mapping[str, float]) -> dict[str, float]:
+        out = {}
+        for style, v in dict(scales).items():
+            if style not in self.styles:
+                raise ConfigError("emphasis_scale", unknown_style_message(style, self.styles))
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v <= 0:
+                raise ConfigError("emphasis_scale", f"the scale of {style!r} must be a number > 0, got {v!r}")
+            out[str(style)] = float(v)
+        return out
+
     def _attach(self, sub: GestureModel) -> None:
         if not isinstance(sub, GestureModel):
             raise ConfigError("style_models", f"expected GestureModel values, got {type(sub).__name__}")
@@ -308,6 +333,7 @@ class GestureModel(ArmSpaceFields):
                 "takes": self.corpus_summary.get("takes", [{"name": r} for r in
                                                            self.corpus_summary.get("recordings", [])]),
                 "training_seconds": self.training.get("seconds"), "training_seed": self.training.get("seed"),
+                "emphasis_scale": dict(sorted(self.emphasis_scale.items())),
                 "style_models": {st: {k: v for k, v in m.describe().items() if k != "style_models"}
                                  for st, m in sorted(self.style_models.items())}}
 
@@ -347,7 +373,7 @@ class GestureModel(ArmSpaceFields):
             "styles": list(self.styles), "default_style": self.default_style,
             "corpus_config": self.corpus_config,
             "corpus_summary": self.corpus_summary, "train_config": self.train_config,
-            "training": self.training,
+            "training": self.training, "emphasis_scale": self.emphasis_scale,
             "shapes": {k: list(np.shape(v)) for k, v in arrays.items()},
         }
         return meta, arrays
@@ -408,7 +434,9 @@ class GestureModel(ArmSpaceFields):
                        pool_style=arrays.get("pool_style"), default_style=meta.get("default_style"),
                        corpus_config=meta.get("corpus_config"), corpus_summary=meta.get("corpus_summary"),
                        train_config=meta.get("train_config"), training=meta.get("training"),
-                       version=meta.get("version"))
+                       version=meta.get("version"), emphasis_scale=meta.get("emphasis_scale"))
+        except ConfigError as exc:
+            raise ModelError(Path(path) / "model.json", exc.message) from None
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelError(path, f"model files are inconsistent ({exc}); train the model again") from None
 

@@ -1,0 +1,49 @@
+"""Calibrating a style's emphasis strength on training speech: on the ZEGGS Speech take the
+shipped model's motion is calmer than the person's, so the calibration makes its strokes
+stronger and brings the speed spread nearer the person's. Skips without ../shared/data."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from conftest import ZEGGS_BVH, _need
+
+from gesturegen.data.prepare import PrepareWarning, build_corpus
+from gesturegen.evaluation.calibration import calibrate_emphasis, format_calibration
+
+
+@pytest.fixture(scope="module")
+def speech_corpus():
+    zeggs = _need(ZEGGS_BVH).parent
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PrepareWarning)
+        return build_corpus([zeggs], holdout_s=20.0, fps=15.0, segments="whole", progress=False)
+
+
+def test_a_calm_style_gets_stronger_strokes(shipped_model, speech_corpus):
+    model, report = calibrate_emphasis(speech_corpus, shipped_model, scales=(1.0, 1.3, 1.6), seeds=(0,),
+                                       max_excess_pct=100.0)
+    assert list(report["styles"]) == ["Speech"]            # the only style with training speech here
+    rows = {r["scale"]: r for r in report["styles"]["Speech"]["rows"]}
+    chosen = report["styles"]["Speech"]["chosen"]
+    assert chosen == min(rows, key=lambda c: rows[c]["hellinger_speed"])
+    assert rows[1.0]["speed_std_ratio"] < 0.9                # calmer than the person at the plain setting
+    assert chosen > 1.0
+    assert abs(np.log(rows[chosen]["speed_std_ratio"])) < abs(np.log(rows[1.0]["speed_std_ratio"]))
+    assert model.emphasis_scale == {**shipped_model.emphasis_scale, "Speech": chosen}      # Neutral as it was
+    assert f"| Speech | {chosen:g} (chosen) |" in format_calibration(report)
+
+    excess = [r["max_excess_pct"] for r in report["styles"]["Speech"]["rows"]]
+    assert excess == sorted(excess) and excess[-1] > excess[0]    # stronger strokes reach further out
+
+
+def test_no_scale_beyond_the_range_bound_is_chosen(shipped_model, speech_corpus):
+    _, free = calibrate_emphasis(speech_corpus, shipped_model, scales=(1.3, 1.6), seeds=(0,), max_excess_pct=100.0)
+    rows = free["styles"]["Speech"]["rows"]
+    bound = (rows[0]["max_excess_pct"] + rows[1]["max_excess_pct"]) / 2      # between the two scales' excess
+    _, bounded = calibrate_emphasis(speech_corpus, shipped_model, scales=(1.3, 1.6), seeds=(0,), max_excess_pct=bound)
+    assert bounded["styles"]["Speech"]["chosen"] == 1.3
+    model, none = calibrate_emphasis(speech_corpus, shipped_model, scales=(1.3, 1.6), seeds=(0,), max_excess_pct=0.0)
+    assert none["styles"]["Speech"]["chosen"] == 1.0 and model.emphasis_scale["Speech"] == 1.0
