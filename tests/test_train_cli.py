@@ -99,7 +99,8 @@ def test_cli_reads_a_toml_config(corpus_dir, tmp_path, capsys):
     toml.write_text("[crbm]\nepochs = 2\n[fcrbm]\nepochs = 1\n")
     out = tmp_path / "model"
     sets = [s for s in SETS if not s.split("=")[0].endswith("epochs")]
-    assert main(["train", str(corpus_dir), "-o", str(out), "--no-calibrate", "--config", str(toml), "--quiet"] + _args(*sets)) == 0
+    assert main(["train", str(corpus_dir), "-o", str(out), "--no-calibrate", "--config", str(toml), "--quiet"]
+                + _args(*sets)) == 0
     assert GestureModel.load(out).train_config["crbm"]["epochs"] == 2
 
 
@@ -225,7 +226,8 @@ def test_cli_resume_continues_an_interrupted_run(corpus_dir, corpus, tmp_path, c
 
     with pytest.raises(_Stop):
         train(corpus, cfg, seed=0, progress=False, checkpoint_dir=checkpoint_path(out), on_epoch=stop)
-    args = ["train", str(corpus_dir), "-o", str(out), "--quiet", "--resume", "--no-calibrate"] + _args(*SETS, "checkpoint_every=1")
+    args = (["train", str(corpus_dir), "-o", str(out), "--quiet", "--resume", "--no-calibrate"]
+            + _args(*SETS, "checkpoint_every=1"))
     assert main(args) == 0, capsys.readouterr().err
     whole = train(corpus, cfg, seed=0, progress=False)
     for k, v in _params(GestureModel.load(out)).items():

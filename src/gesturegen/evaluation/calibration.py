@@ -5,10 +5,11 @@ by the speech's loudness; ``EmphasisConfig.scale`` multiplies that gain. One set
 every style leaves a style the model makes calmer than its person calmer still: on the
 training speech of the ZEGGS takes, the shared model trained on them (before calibration)
 moved its Speech style at 60 % of the person's mean wrist speed, its Neutral style at
-85–91 % (docs/model-selection.md, "Emphasis strength per style"). :func:`calibrate_emphasis` chooses, per style, the scale
-whose motion on that style's training speech has the wrist-speed histogram nearest the
-person's real motion on the same speech (Hellinger distance, as
-:func:`~gesturegen.evaluation.quality.training_check` measures it), from a grid of scales.
+85–91 % (docs/model-selection.md, "Emphasis strength per style"). :func:`calibrate_emphasis`
+chooses, per style, the scale whose motion on that style's training speech has the
+wrist-speed histogram nearest the person's real motion on the same speech (Hellinger
+distance, as :func:`~gesturegen.evaluation.quality.training_check` measures it), from a
+grid of scales.
 Only training speech and training motion are used: nothing held out.
 """
 
