@@ -106,6 +106,17 @@ def _write_pair(folder, stem, *, seed=0, audio_s=DURATION_S, fps=SRC_FPS, suffix
     return folder / f"{stem}.bvh"
 
 
+def quiet_build(*args, **kw):
+    """``build_corpus`` without progress bars or the warnings about skipped files."""
+    import warnings
+
+    from gesturegen.data.prepare import PrepareWarning, build_corpus
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PrepareWarning)
+        return build_corpus(*args, progress=False, **kw)
+
+
 def trained_pair_model(root):
     """A tiny model trained on two synthetic recordings (seeds 1 and 2) under ``root``, with a
     rest pose: ``(corpus, model)``, the model loaded from ``root / "model"`` (its ``folder``)."""

@@ -4,22 +4,17 @@ stronger and brings the speed spread nearer the person's. Skips without ../share
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 import pytest
+from _synthetic_pairs import quiet_build
 from conftest import ZEGGS_BVH, _need
 
-from gesturegen.data.prepare import PrepareWarning, build_corpus
 from gesturegen.evaluation.calibration import calibrate_emphasis, format_calibration
 
 
 @pytest.fixture(scope="module")
 def speech_corpus():
-    zeggs = _need(ZEGGS_BVH).parent
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", PrepareWarning)
-        return build_corpus([zeggs], holdout_s=20.0, fps=15.0, segments="whole", progress=False)
+    return quiet_build([_need(ZEGGS_BVH).parent], holdout_s=20.0, fps=15.0, segments="whole")
 
 
 def test_a_calm_style_gets_stronger_strokes(shipped_model, speech_corpus):

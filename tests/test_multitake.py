@@ -5,17 +5,16 @@ evaluation do with them."""
 from __future__ import annotations
 
 import shutil
-import warnings
 
 import numpy as np
 import pytest
 import soundfile as sf
 from _models_synthetic import tiny_config
-from _synthetic_pairs import _write_pair
+from _synthetic_pairs import _write_pair, quiet_build
 
 from gesturegen.cli import main
 from gesturegen.data.corpus import Corpus
-from gesturegen.data.prepare import PrepareWarning, build_corpus, summary_table
+from gesturegen.data.prepare import summary_table
 from gesturegen.errors import ConfigError, CorpusError
 from gesturegen.models import GestureModel, train
 from gesturegen.motion.bvh import read_bvh, write_bvh
@@ -27,12 +26,6 @@ HOLDOUT_S = 3.0
 FPS = 30.0
 NEUTRAL_S = 10.0                     # the original of the mirror: 10 s of speech, held out from 7 s
 MIRROR_FROM_S = NEUTRAL_S - HOLDOUT_S
-
-
-def _build(*args, **kw):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", PrepareWarning)
-        return build_corpus(*args, progress=False, **kw)
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +51,7 @@ def data(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def corpus(data):
-    return _build([data / "speech", data / "neutral"], motion_only=[data / "motion"], holdout_s=HOLDOUT_S)
+    return quiet_build([data / "speech", data / "neutral"], motion_only=[data / "motion"], holdout_s=HOLDOUT_S)
 
 
 # ---------------------------------------------------------------------- the corpus
@@ -80,11 +73,11 @@ def test_every_take_with_speech_gets_its_own_holdout(corpus):
 def test_nothing_of_a_held_out_span_reaches_training_through_its_mirror(data, segments):
     """The mirror's frames at its original's held-out times (wild motion here) change nothing:
     the corpus is the one made with the mirror cut where its original's hold-out starts."""
-    full = _build([data / "speech", data / "neutral"], holdout_s=HOLDOUT_S, segments=segments)
+    full = quiet_build([data / "speech", data / "neutral"], holdout_s=HOLDOUT_S, segments=segments)
     shutil.copytree(data / "neutral", data / f"neutral_cut_{segments}")
     for ext in (".bvh", ".wav"):
         shutil.copy(data / "cut" / f"{MIRROR}{ext}", data / f"neutral_cut_{segments}" / f"{MIRROR}{ext}")
-    cut = _build([data / "speech", data / f"neutral_cut_{segments}"], holdout_s=HOLDOUT_S, segments=segments)
+    cut = quiet_build([data / "speech", data / f"neutral_cut_{segments}"], holdout_s=HOLDOUT_S, segments=segments)
     for name in ("channel_index", "neutral_pose", "mean", "std"):
         np.testing.assert_array_equal(getattr(full, name), getattr(cut, name))
     assert full.max_wrist_accel == cut.max_wrist_accel
@@ -97,13 +90,13 @@ def test_nothing_of_a_held_out_span_reaches_training_through_its_mirror(data, se
     if segments == "whole":
         # and the wild motion would have shown: on its own the mirror trains up to 9 s, and its
         # wild 8-9 s raise the largest wrist acceleration (too short a run for a gesture segment)
-        loose = _build([data / "speech", data / "neutral"], holdout_s=HOLDOUT_S, segments=segments,
+        loose = quiet_build([data / "speech", data / "neutral"], holdout_s=HOLDOUT_S, segments=segments,
                        takes={MIRROR: {"mirror_of": "nothing"}})
         assert loose.max_wrist_accel > 2 * full.max_wrist_accel
 
 
 def test_a_wholly_held_out_original_holds_out_its_mirror_whole(data):
-    c = _build([data / "speech", data / "neutral"], holdout_files=(NEUTRAL,))
+    c = quiet_build([data / "speech", data / "neutral"], holdout_files=(NEUTRAL,))
     assert {s.recording for s in c.train_segments()} == {SPEECH}
     assert [s.recording for s in c.holdout_segments()] == [NEUTRAL]
     assert {r.stem: r.split for r in c.recordings}[MIRROR] == "holdout"
@@ -127,7 +120,7 @@ def test_the_style_one_hot(corpus, data):
         want = [1.0, 0.0] if style[s.recording] == "Neutral" else [0.0, 1.0]
         np.testing.assert_array_equal(s.labels[:, corpus.label_layout.style_slice], np.tile(want, (s.n_frames, 1)))
     # the prosody part is the take's own, as in a corpus of that take alone
-    alone = _build(data / "speech", holdout_s=HOLDOUT_S)
+    alone = quiet_build(data / "speech", holdout_s=HOLDOUT_S)
     assert alone.styles == ("Speech",) and alone.n_labels == 26
     mine = next(s for s in corpus.holdout_segments() if s.recording == SPEECH)
     np.testing.assert_array_equal(mine.labels[:, corpus.label_layout.prosody_slice],
@@ -141,13 +134,13 @@ def test_the_style_one_hot(corpus, data):
 def test_one_style_over_several_takes_has_no_style_columns(data, tmp_path):
     _write_pair(tmp_path, "067_Speech_2_x_1_0", seed=1)
     _write_pair(tmp_path, "068_Speech_3_x_1_0", seed=5)
-    c = _build(tmp_path, holdout_s=HOLDOUT_S)
+    c = quiet_build(tmp_path, holdout_s=HOLDOUT_S)
     assert c.styles == ("Speech",) and c.n_labels == 26 and c.label_layout.style_columns == ()
 
 
 def test_whole_takes_train_on_every_frame_not_held_out_or_excluded(data, tmp_path):
     (tmp_path / "exclude.csv").write_text(f"file,start_s,end_s\n{SPEECH},4.0,5.0\n")
-    c = _build([data / "speech", data / "neutral"], motion_only=[data / "motion"], holdout_s=HOLDOUT_S,
+    c = quiet_build([data / "speech", data / "neutral"], motion_only=[data / "motion"], holdout_s=HOLDOUT_S,
                segments="whole", exclude_path=tmp_path / "exclude.csv")
     pieces = {}
     for s in c.train_segments():
@@ -157,9 +150,9 @@ def test_whole_takes_train_on_every_frame_not_held_out_or_excluded(data, tmp_pat
     assert c.config["segments"] == "whole" and c.config["threshold_cm"] is None
     assert "whole takes" in summary_table(c)
     with pytest.raises(ConfigError, match="whole-takes"):
-        _build(data / "speech", segments="whole", threshold_cm=100.0)
+        quiet_build(data / "speech", segments="whole", threshold_cm=100.0)
     with pytest.raises(ConfigError, match="segments"):
-        _build(data / "speech", segments="all")
+        quiet_build(data / "speech", segments="all")
 
 
 def test_the_summary_lists_every_take(corpus):
@@ -184,7 +177,7 @@ def test_a_multi_take_corpus_round_trips(corpus, tmp_path):
 
 def test_holdout_files_cannot_name_a_motion_only_take(data):
     with pytest.raises(CorpusError, match="without speech"):
-        _build(data / "speech", motion_only=[data / "motion"], holdout_files=(MOTION,))
+        quiet_build(data / "speech", motion_only=[data / "motion"], holdout_files=(MOTION,))
 
 
 def test_a_corpus_of_version_1_asks_to_prepare_again(corpus, tmp_path, capsys):

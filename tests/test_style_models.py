@@ -4,15 +4,13 @@ by the shared layers, through every way of generating, and kept in the model fol
 from __future__ import annotations
 
 import json
-import warnings
 
 import numpy as np
 import pytest
 from _models_synthetic import TINY, tiny_config
-from _synthetic_pairs import _write_pair
+from _synthetic_pairs import _write_pair, quiet_build
 
 from gesturegen.cli import main
-from gesturegen.data.prepare import PrepareWarning, build_corpus
 from gesturegen.errors import ConfigError, ModelError
 from gesturegen.generation import GestureStream, generate, generate_many, seed_frames, stream_motion
 from gesturegen.generation.generate import generate_batch
@@ -21,12 +19,6 @@ from gesturegen.motion.bvh import read_bvh
 
 SPEECH, NEUTRAL = "067_Speech_2_x_1_0", "001_Neutral_0_x_1_0"
 SETS = [x for k, v in {**TINY, "crbm.epochs": 3, "fcrbm.epochs": 3}.items() for x in ("--set", f"{k}={v}")]
-
-
-def _build(*args, **kw):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", PrepareWarning)
-        return build_corpus(*args, progress=False, **kw)
 
 
 @pytest.fixture(scope="module")
@@ -40,8 +32,8 @@ def data(tmp_path_factory):
 @pytest.fixture(scope="module")
 def models(data):
     """The shared two-style model, the Speech-only model, and the shared one with it attached."""
-    both = _build([data / "speech", data / "neutral"], holdout_s=2.0)
-    speech = _build([data / "speech"], holdout_s=2.0)
+    both = quiet_build([data / "speech", data / "neutral"], holdout_s=2.0)
+    speech = quiet_build([data / "speech"], holdout_s=2.0)
     cfg = tiny_config(crbm__epochs=3, fcrbm__epochs=3)
     shared, own = train(both, cfg, seed=0, progress=False), train(speech, cfg, seed=5, progress=False)
     return shared, own, shared.with_style_model(own)
@@ -126,7 +118,7 @@ def test_only_a_one_style_model_can_be_a_style_model(models, which, match):
 
 
 def test_a_style_model_of_a_style_the_model_does_not_know_is_refused(data, models):
-    neutral_only = _build([data / "neutral"], holdout_s=2.0)
+    neutral_only = quiet_build([data / "neutral"], holdout_s=2.0)
     own = train(neutral_only, tiny_config(crbm__epochs=1, fcrbm__epochs=1), seed=0, progress=False)
     assert own.styles == ("Neutral",)
     with pytest.raises(ConfigError, match="its style 'Neutral' is not one of this model's: Speech"):
@@ -149,7 +141,7 @@ def test_a_damaged_style_model_entry_is_a_model_error(models, tmp_path, damage, 
 
 
 def test_train_attaches_style_models(data, models, wav, tmp_path, capsys):
-    corpus_dir = _build([data / "speech", data / "neutral"], holdout_s=2.0).save(tmp_path / "corpus")
+    corpus_dir = quiet_build([data / "speech", data / "neutral"], holdout_s=2.0).save(tmp_path / "corpus")
     own_dir = models[1].save(tmp_path / "speech_model")
     out = tmp_path / "model"
     assert main(["train", str(corpus_dir), "-o", str(out), "--quiet", "--no-calibrate", "--style-model", str(own_dir),
@@ -162,8 +154,8 @@ def test_train_attaches_style_models(data, models, wav, tmp_path, capsys):
 
 
 def test_train_refuses_a_style_model_before_training(data, models, tmp_path, capsys):
-    corpus_dir = _build([data / "speech"], holdout_s=2.0).save(tmp_path / "corpus")      # Speech only
-    neutral = train(_build([data / "neutral"], holdout_s=2.0), tiny_config(crbm__epochs=1, fcrbm__epochs=1),
+    corpus_dir = quiet_build([data / "speech"], holdout_s=2.0).save(tmp_path / "corpus")      # Speech only
+    neutral = train(quiet_build([data / "neutral"], holdout_s=2.0), tiny_config(crbm__epochs=1, fcrbm__epochs=1),
                     seed=0, progress=False).save(tmp_path / "neutral_model")
     out = tmp_path / "model"
     for extra, says in (([str(neutral)], "its style 'Neutral' is not one of the corpus's: Speech"),

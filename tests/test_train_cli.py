@@ -119,17 +119,23 @@ def test_cli_errors_are_one_line_and_write_nothing(corpus_dir, tmp_path, capsys,
     assert not out.exists()
 
 
-def test_cli_restarts_keep_one_of_the_runs(tmp_path, capsys):
+def _pair_corpus(root):
+    """A corpus prepared from one synthetic take with its speech (``root / "data"``), every frame."""
     import warnings
 
     from _synthetic_pairs import _write_pair
 
     from gesturegen.data.prepare import prepare
 
-    _write_pair(tmp_path / "data", "take1", seed=1)
+    _write_pair(root / "data", "take1", seed=1)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        prepare(tmp_path / "data", tmp_path / "corpus", threshold_cm=0.0, progress=False)
+        prepare(root / "data", root / "corpus", threshold_cm=0.0, progress=False)
+    return root / "corpus"
+
+
+def test_cli_restarts_keep_one_of_the_runs(tmp_path, capsys):
+    _pair_corpus(tmp_path)
     out = tmp_path / "model"
     assert main(["train", str(tmp_path / "corpus"), "-o", str(out), "--quiet", "--seed", "7", "--restarts", "2"]
                 + _args(*SETS)) == 0
@@ -235,16 +241,7 @@ def test_cli_resume_continues_an_interrupted_run(corpus_dir, corpus, tmp_path, c
 
 
 def test_cli_calibrates_each_styles_emphasis_on_the_training_speech(tmp_path, capsys):
-    import warnings
-
-    from _synthetic_pairs import _write_pair
-
-    from gesturegen.data.prepare import prepare
-
-    _write_pair(tmp_path / "data", "take1", seed=1)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        prepare(tmp_path / "data", tmp_path / "corpus", threshold_cm=0.0, progress=False)
+    _pair_corpus(tmp_path)
     out = tmp_path / "model"
     assert main(["train", str(tmp_path / "corpus"), "-o", str(out), "--quiet"] + _args(*SETS)) == 0
     model = GestureModel.load(out)

@@ -4,13 +4,11 @@ styles, a mirror, motion-only takes) splits as docs/design says."""
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 import pytest
+from _synthetic_pairs import quiet_build
 from conftest import SHARED_DATA
 
-from gesturegen.data.prepare import PrepareWarning, build_corpus
 from gesturegen.defaults import default_model_path
 from gesturegen.models import GestureModel
 
@@ -23,12 +21,6 @@ def _need(*paths):
             pytest.skip(f"real data not available: {p} (needs ../shared/data beside the repository)")
 
 
-def _build(*args, **kw):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", PrepareWarning)       # the pose-only BVH beside the pair
-        return build_corpus(*args, progress=False, **kw)
-
-
 def test_the_shipped_models_takes_reproduce_its_arrays():
     """The shipped model was trained on the ZEGGS takes (067 and 001 with speech, 001's
     mirror, the motion-only 002, its mirror and 004's mirror) at 15 fps, whole takes, the last
@@ -36,7 +28,7 @@ def test_the_shipped_models_takes_reproduce_its_arrays():
     z-score mean and std may differ in the last bits: numpy's reduction over the same numbers
     rounds differently on another machine."""
     _need(ZEGGS, MORE, MOTION)
-    corpus = _build([ZEGGS, MORE], motion_only=[MOTION], holdout_s=20.0, segments="whole", fps=15.0)
+    corpus = quiet_build([ZEGGS, MORE], motion_only=[MOTION], holdout_s=20.0, segments="whole", fps=15.0)
     model = GestureModel.load(default_model_path())
     assert corpus.fps == model.fps == 15.0 and model.output_fps == 30.0
     np.testing.assert_array_equal(corpus.channel_index, model.channel_index)
@@ -64,7 +56,7 @@ def test_the_shipped_models_takes_reproduce_its_arrays():
 
 def test_the_larger_zeggs_corpus_splits_takes_styles_and_mirrors():
     _need(ZEGGS, MORE, MOTION)
-    corpus = _build([ZEGGS, MORE], motion_only=[MOTION], holdout_s=20.0, segments="whole")
+    corpus = quiet_build([ZEGGS, MORE], motion_only=[MOTION], holdout_s=20.0, segments="whole")
     recs = {r.stem: r for r in corpus.recordings}
     assert sorted(recs) == ["001_Neutral_0_mirror_x_1_0", "001_Neutral_0_x_1_0", "002_Neutral_1_mirror_x_1_0",
                             "002_Neutral_1_x_1_0", "004_Neutral_3_mirror_x_1_0", "067_Speech_2_x_1_0"]
