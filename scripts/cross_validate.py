@@ -4,7 +4,7 @@
         [--takes MAP.toml] [--whole-takes] [--folds 4] [--fold-s 10]
         [--holdout-s 20] [--representation expmap|euler] [--threshold-cm X] [--train-seeds 0 1]
         [--gen-seeds 3] [--config CFG.toml] [--set KEY=VALUE ...] [--fps 30] [--style-model STYLE ...]
-        [--calibrate-emphasis [hellinger|std]] [--emphasis-scales S ...] [--max-excess PCT] [--json OUT.json]
+        [--calibrate-emphasis] [--emphasis-scales S ...] [--max-excess PCT] [--json OUT.json]
 
 Per fold (:mod:`gesturegen.evaluation.folds`): ``prepare`` with the fold's validation blocks
 held out (one per take with speech; a mirror's pieces at the same times never train), the
@@ -34,7 +34,7 @@ COLUMNS = ("r", "r_min", "std_pct", "hellinger", "max_excess_pct", "max_accel_ra
 
 
 def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, style_models=(),
-             calibrate: str | None = None, calibrate_kw: dict | None = None) -> list[dict]:
+             calibrate: bool = False, calibrate_kw: dict | None = None) -> list[dict]:
     """The fold's rows: the model trained on the fold's corpus; with ``calibrate`` the same
     model with its emphasis strength calibrated per style on the fold's training speech
     (:func:`gesturegen.evaluation.calibration.calibrate_emphasis`); and with ``style_models``
@@ -60,10 +60,10 @@ def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, st
     out = [_rows(fold, train_seed, "shared", holdout_quality(corpus, model, seeds=range(gen_seeds)), o, seconds)]
     if calibrate:
         t0 = time.perf_counter()
-        calibrated, report = calibrate_emphasis(corpus, model, criterion=calibrate, **(calibrate_kw or {}))
+        calibrated, report = calibrate_emphasis(corpus, model, **(calibrate_kw or {}))
         took = time.perf_counter() - t0
         q = holdout_quality(corpus, calibrated, seeds=range(gen_seeds))
-        out.append(_rows(fold, train_seed, f"calibrated ({calibrate})", q, o, seconds + took))
+        out.append(_rows(fold, train_seed, "calibrated", q, o, seconds + took))
         out[-1]["emphasis_scale"] = dict(calibrated.emphasis_scale)
         out[-1]["calibration"] = report
     if style_models:
@@ -159,11 +159,9 @@ def main(argv=None) -> int:
     ap.add_argument("--style-model", dest="style_models", action="append", default=[], metavar="STYLE",
                     help="also measure the model with a model of its own for STYLE, trained on that style's "
                          "pieces of the fold alone (repeatable)")
-    ap.add_argument("--calibrate-emphasis", nargs="?", const="hellinger", default=None,
-                    choices=("hellinger", "std"),
+    ap.add_argument("--calibrate-emphasis", action="store_true",
                     help="also measure the model with its emphasis strength calibrated per style on the "
-                         "fold's training speech (by the speed histogram's Hellinger distance, default, or "
-                         "the speed std)")
+                         "fold's training speech")
     ap.add_argument("--emphasis-scales", type=float, nargs="+", default=None, metavar="SCALE",
                     help="the scales the calibration tries (default: the package's)")
     ap.add_argument("--max-excess", type=float, default=None, metavar="PCT",

@@ -18,12 +18,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..defaults import GIBBS_STEPS
-from ..errors import ConfigError
 from . import metrics as M
 from .quality import training_check, training_reference
 
-__all__ = ["EMPHASIS_SCALES", "CALIBRATION_SEEDS", "CRITERIA", "MAX_EXCESS_PCT", "calibrate_emphasis",
-           "format_calibration"]
+__all__ = ["EMPHASIS_SCALES", "CALIBRATION_SEEDS", "MAX_EXCESS_PCT", "calibrate_emphasis", "format_calibration"]
 
 # The scales tried, from a little softer than the emphasis stage's own gains to 30 % stronger.
 # Chosen on validation folds (docs/model-selection.md, "Emphasis strength per style"): up to
@@ -57,11 +55,8 @@ def _with_scale(model, style: str, scale: float):
     return model.with_emphasis_scale({style: scale})
 
 
-CRITERIA = ("hellinger", "std")
-
-
 def calibrate_emphasis(corpus, model, *, scales=EMPHASIS_SCALES, seeds=CALIBRATION_SEEDS,
-                       gibbs_steps: int = GIBBS_STEPS, reference: dict | None = None, criterion: str = "hellinger",
+                       gibbs_steps: int = GIBBS_STEPS, reference: dict | None = None,
                        max_excess_pct: float | None = MAX_EXCESS_PCT):
     """Choose each style's emphasis scale on the training speech of ``corpus``.
 
@@ -71,26 +66,20 @@ def calibrate_emphasis(corpus, model, *, scales=EMPHASIS_SCALES, seeds=CALIBRATI
     measure the wrist-speed histogram's Hellinger distance to the person's real motion and the
     ratio of summed-wrist-speed stds, and how far its arm features go beyond their training
     range. Of the scales (with ``max_excess_pct``, those that stay within that many percent of
-    the range beyond it, the largest over the seeds; scale 1 when none does), ``criterion``
-    "hellinger" keeps the one with the smallest mean distance, "std" the one whose std ratio is
-    nearest 1 (ties: the scale nearest 1).
+    the range beyond it, the largest over the seeds; scale 1 when none does), the one with the
+    smallest mean distance is kept (ties: the scale nearest 1).
 
     Returns
     -------
     (model, report)
         A copy of ``model`` with the chosen scales (``model.emphasis_scale``; a style with a
-        model of its own gets it there), and per style the rows of the grid
-        (``scale``, ``hellinger_speed``, ``speed_std_ratio``) and the ``chosen`` scale.
+        model of its own gets it there), and per style the rows of the grid (``scale``,
+        ``hellinger_speed``, ``speed_std_ratio``, ``max_excess_pct``) and the ``chosen`` scale.
     """
-    if criterion not in CRITERIA:
-        raise ConfigError("criterion", f"expected one of {', '.join(CRITERIA)}, got {criterion!r}")
     ref = training_reference(corpus) if reference is None else reference
     fps = float(corpus.fps)
     report: dict = {"scales": [float(c) for c in scales], "seeds": [int(s) for s in seeds], "styles": {},
-                    "criterion": criterion, "max_excess_pct": max_excess_pct}
-
-    def cost(row: dict) -> float:
-        return row["hellinger_speed"] if criterion == "hellinger" else abs(np.log(max(row["speed_std_ratio"], 1e-12)))
+                    "max_excess_pct": max_excess_pct}
 
     out = model
     for style in model.styles:
@@ -108,7 +97,7 @@ def calibrate_emphasis(corpus, model, *, scales=EMPHASIS_SCALES, seeds=CALIBRATI
                          "max_excess_pct": float(max(ch["max_excess_pct"] for ch in checks))})
         allowed = [r for r in rows if max_excess_pct is None or r["max_excess_pct"] <= max_excess_pct]
         if allowed:
-            best = min(allowed, key=lambda r: (round(cost(r), 12), abs(np.log(r["scale"]))))
+            best = min(allowed, key=lambda r: (round(r["hellinger_speed"], 12), abs(np.log(r["scale"]))))
         else:
             best = {"scale": 1.0}
         report["styles"][style] = {"rows": rows, "chosen": best["scale"]}

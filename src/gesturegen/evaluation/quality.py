@@ -63,12 +63,10 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_
     kws = [metric_bins([st], fps) for st in stretches]              # each take's own bins
     refs = [reference_histograms(st["positions"]["original"], **kw) for st, kw in zip(stretches, kws)]
     holdout = corpus.holdout_segments()
-    train = np.concatenate([s.motion for s in corpus.train_segments()])
-    lo, hi = train.min(axis=0), train.max(axis=0)
-    span = np.maximum(hi - lo, 1e-9)
+    bounds = training_range(corpus)
 
     def range_check(features: np.ndarray) -> dict:
-        excess = np.maximum(lo - features, features - hi) / span        # > 0 outside the range
+        excess = range_excess(features, bounds)
         return {"out_of_range_pct": float(100 * np.mean(excess > 0)),
                 "max_excess_pct": float(100 * max(excess.max(), 0.0))}
 
@@ -97,7 +95,7 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_
         t["reference"]["original"].update(range_check(holdout[k].motion))
 
     per_seed = []
-    # the range check is in the corpus's arm features (those of `train` above), whatever the
+    # the range check is in the corpus's arm features (those of its training range), whatever the
     # model's own representation (a model measured beside another may use Euler channels)
     space = corpus.arm_space
     cols = np.asarray(space.channel_index)
@@ -167,6 +165,19 @@ def format_quality(q: dict) -> str:
     return "\n".join(parts)
 
 
+def training_range(corpus) -> tuple[np.ndarray, np.ndarray]:
+    """The lowest and highest value of every arm feature over the corpus's training segments."""
+    train = np.concatenate([s.motion for s in corpus.train_segments()])
+    return train.min(axis=0), train.max(axis=0)
+
+
+def range_excess(features: np.ndarray, bounds: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """How far each value lies beyond its feature's training range, as a share of the range
+    (> 0 outside it, <= 0 inside) [shape of ``features``]."""
+    lo, hi = bounds
+    return np.maximum(lo - features, features - hi) / np.maximum(hi - lo, 1e-9)
+
+
 def training_reference(corpus) -> dict:
     """What :func:`training_check` compares a model with, independent of the model: the speech
     of every training segment of a take with speech, its take's style, and the wrist
@@ -182,9 +193,8 @@ def training_reference(corpus) -> dict:
         full = corpus.arm_space.merge(corpus.arm_degrees(seg.motion))
         real.append(M.wrist_positions(Motion(corpus.skeleton, full, 1.0 / fps), corpus.wrist_joints))
     edges = M.histogram_edges(np.concatenate([M.wrist_speed(p, fps=fps) for p in real]))
-    train = np.concatenate([s.motion for s in corpus.train_segments()])
     return {"speech": speech, "styles": styles, "real_positions": real, "edges": edges,
-            "range": (train.min(axis=0), train.max(axis=0))}
+            "range": training_range(corpus)}
 
 
 def training_check(corpus, model, *, seed: int = 0, gibbs_steps: int = GIBBS_STEPS,
@@ -210,8 +220,6 @@ def training_check(corpus, model, *, seed: int = 0, gibbs_steps: int = GIBBS_STE
     """
     ref = training_reference(corpus) if reference is None else reference
     fps = float(corpus.fps)
-    lo, hi = ref["range"] if "range" in ref else training_reference(corpus)["range"]
-    span = np.maximum(hi - lo, 1e-9)
     cols = np.asarray(corpus.arm_space.channel_index)
     excess = 0.0
     real, made = [], []
@@ -224,7 +232,7 @@ def training_check(corpus, model, *, seed: int = 0, gibbs_steps: int = GIBBS_STE
         real.append(M.wrist_speed(pos[:n], fps=fps))
         made.append(M.wrist_speed(M.wrist_positions(gen, corpus.wrist_joints)[:n], fps=fps))
         arms = corpus.arm_space.codec.encode(gen.values[:n][:, cols])
-        excess = max(excess, float((np.maximum(lo - arms, arms - hi) / span).max()))
+        excess = max(excess, float(range_excess(arms, ref["range"]).max()))
     real, made = np.concatenate(real), np.concatenate(made)
     edges = ref["edges"]
     return {"speed_std_ratio": float(made.sum(axis=1).std() / max(real.sum(axis=1).std(), 1e-12)),
