@@ -4,7 +4,7 @@
                                                     [--takes MAP.toml] [--gesture-segments] [--fps 15]
                                                     [--config CFG.toml] [--set KEY=VALUE ...]
                                                     [--out src/gesturegen/assets/default_model] [--seed 0]
-                                                    [--restarts N] [--style-model STYLE ...]
+                                                    [--restarts N] [--no-calibrate] [--style-model STYLE ...]
 
 With no options it makes the shipped model: ``prepare`` of ``../shared/data/zeggs`` and
 ``zeggs-more`` (067 in the Speech style; 001 and its mirror, Neutral) with the motion-only
@@ -14,11 +14,14 @@ speech held out (a mirror's frames at the same times as well: never used for tra
 normalisation, thresholds, the rest pose or correlation samples); ``train`` with the
 package's default settings (or ``--config`` / ``--set``); then the held-out quality table
 over five generation seeds, per held-out take (``gesturegen.evaluation.quality``), and the
-bottom layer's one-step prediction against repeating the last frame.
+bottom layer's one-step prediction against repeating the last frame. Both are printed and
+stored in the model's ``model.json`` (``training.holdout_quality``,
+``training.holdout_one_step_mse``) so the shipped numbers travel with the weights.
 
-After training, each style's emphasis strength is calibrated on the training speech
-(:func:`gesturegen.evaluation.calibration.calibrate_emphasis`; ``--no-calibrate``: none), as
-``gesturegen train`` does.
+Between training and the held-out table, each style's emphasis strength is calibrated on the
+training speech (:func:`gesturegen.evaluation.calibration.calibrate_emphasis`, as
+``gesturegen train`` does; ``--no-calibrate``: not; the table goes to
+``training.emphasis_calibration``).
 
 ``--style-model STYLE`` (repeatable; none by default) also prepares a corpus of that style's
 takes alone, in the same way, trains a model on it, and attaches it
@@ -26,9 +29,7 @@ takes alone, in the same way, trains a model on it, and attaches it
 every other style by the shared model. The held-out table measures the model as generation
 uses it. The shipped model has none: on the validation folds a Speech model of its own
 followed 067 better but moved less like the person (docs/model-selection.md, "A model per
-style"). Both are printed and
-stored in the model's ``model.json`` (``training.holdout_quality``,
-``training.holdout_one_step_mse``) so the shipped numbers travel with the weights.
+style").
 
 ``--restarts N`` trains N seeds and keeps the run whose motion on the training speech is
 closest to the real motion (:mod:`gesturegen.evaluation.restarts`; no held-out data
@@ -107,12 +108,13 @@ def main(argv=None) -> int:
 
     with tempfile.TemporaryDirectory() as tmp:
         corpus = prepared(args.data, args.motion_only, "corpus")
-        t0 = time.perf_counter()
-        model = trained(corpus)
-        for style in args.style_models:
+        for style in args.style_models:                 # before any training
             if style not in corpus.styles:
                 raise SystemExit(f"error: --style-model: no take with speech is of the style {style!r}; "
                                  f"the corpus has {', '.join(corpus.styles)}")
+        t0 = time.perf_counter()
+        model = trained(corpus)
+        for style in args.style_models:
             takes = [r for r in corpus.recordings if r.style == style]
             own_corpus = prepared([r.bvh_path for r in takes if r.paired],
                                   [r.bvh_path for r in takes if not r.paired], f"corpus-{style}")
