@@ -39,7 +39,8 @@ def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, st
     model with its emphasis strength calibrated per style on the fold's training speech
     (:func:`gesturegen.evaluation.calibration.calibrate_emphasis`); and with ``style_models``
     (styles) the same model with, for each, a model trained on that style's pieces alone
-    (prepared in the same way) attached: how generation then makes those styles."""
+    (prepared in the same way) attached: how generation then makes those styles. Every row's
+    one-step columns are the shared model's bottom layer (a style model's own is not measured)."""
     from gesturegen.data.prepare import prepare
     from gesturegen.evaluation.calibration import calibrate_emphasis
     from gesturegen.evaluation.quality import holdout_quality, one_step_prediction

@@ -105,6 +105,12 @@ def loud_and_soft(tmp_path_factory):
     return path, soft
 
 
+def _streamed(model, x, sr, step, **kw):
+    """The frames a GestureStream (seed 3) makes of samples ``x`` pushed ``step`` at a time."""
+    st = GestureStream(model, sr=sr, seed=3, **kw)
+    return np.concatenate([st.push(x[a:a + step]) for a in range(0, x.size, step)] + [st.close()])
+
+
 def _speed(model, motion):
     w = joint_positions(model.skeleton, motion.values, list(model.wrist_joints))
     return np.linalg.norm(np.gradient(w, axis=0), axis=-1).sum(axis=1) * motion.fps
@@ -137,13 +143,8 @@ def test_options_the_cli_and_a_stream(model, loud_and_soft, tmp_path):
                                atol=1e-4)
     assert np.abs(read_bvh(out).values - generate(model, path, seed=0).values).max() > 0.5
     x, sr = sf.read(path)
-
-    def stream(step, **kw):
-        st = GestureStream(model, sr=sr, seed=3, **kw)
-        return np.concatenate([st.push(x[a:a + step]) for a in range(0, x.size, step)] + [st.close()])
-
-    np.testing.assert_array_equal(stream(x.size), stream(1733))     # emphasis live: cut-independent
-    assert np.abs(stream(1600) - stream(1600, emphasis=False)).max() > 0.5
+    np.testing.assert_array_equal(_streamed(model, x, sr, x.size), _streamed(model, x, sr, 1733))   # cut-independent
+    assert np.abs(_streamed(model, x, sr, 1600) - _streamed(model, x, sr, 1600, emphasis=False)).max() > 0.5
 
 
 def test_a_models_emphasis_scale_reaches_every_way_of_generating(model, loud_and_soft, tmp_path):
@@ -160,12 +161,7 @@ def test_a_models_emphasis_scale_reaches_every_way_of_generating(model, loud_and
     plain, strong = _speed(model, generate(model, path, **opts)), _speed(model, generate(stronger, path, **opts))
     assert strong[loud].mean() > 1.3 * plain[loud].mean()
     x, sr = sf.read(path)
-    live = GestureStream(stronger, sr=sr, seed=3)
-    frames = np.concatenate([live.push(x[a:a + 1600]) for a in range(0, x.size, 1600)] + [live.close()])
-    plain_live = GestureStream(model, sr=sr, seed=3)
-    plain_frames = np.concatenate([plain_live.push(x[a:a + 1600]) for a in range(0, x.size, 1600)]
-                                  + [plain_live.close()])
-    assert np.abs(frames - plain_frames).max() > 0.5
+    assert np.abs(_streamed(stronger, x, sr, 1600) - _streamed(model, x, sr, 1600)).max() > 0.5
     back = type(model).load(stronger.save(tmp_path / "m"))
     assert back.emphasis_scale == {style: 1.5} and back.describe()["emphasis_scale"] == {style: 1.5}
     np.testing.assert_array_equal(generate(back, path, **opts).values, generate(stronger, path, **opts).values)
