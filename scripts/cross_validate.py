@@ -4,7 +4,8 @@
         [--takes MAP.toml] [--whole-takes] [--folds 4] [--fold-s 10]
         [--holdout-s 20] [--representation expmap|euler] [--threshold-cm X] [--train-seeds 0 1]
         [--gen-seeds 3] [--config CFG.toml] [--set KEY=VALUE ...] [--fps 30] [--style-model STYLE ...]
-        [--calibrate-emphasis] [--emphasis-scales S ...] [--max-excess PCT] [--json OUT.json]
+        [--calibrate-emphasis] [--emphasis-scales S ...] [--max-excess PCT]
+        [--variance-gains G ...] [--without-limit] [--json OUT.json]
 
 Per fold (:mod:`gesturegen.evaluation.folds`): ``prepare`` with the fold's validation blocks
 held out (one per take with speech; a mirror's pieces at the same times never train), the
@@ -29,20 +30,27 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-COLUMNS = ("r", "r_min", "std_pct", "hellinger", "max_excess_pct", "max_accel_ratio",
-           "one_step_crbm", "one_step_repeat", "one_step_linear", "original_r", "train_s")
+COLUMNS = ("r", "r_min", "std_pct", "hellinger", "max_excess_pct", "max_accel_ratio", "above_head_pct",
+           "one_step_crbm", "one_step_repeat", "one_step_linear", "original_r", "original_above_head_pct",
+           "train_s")
 
 
 def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, style_models=(),
-             calibrate: bool = False, calibrate_kw: dict | None = None) -> list[dict]:
+             calibrate: bool = False, calibrate_kw: dict | None = None, variance_gains=(),
+             unlimited: bool = False) -> list[dict]:
     """The fold's rows: the model trained on the fold's corpus; with ``calibrate`` the same
     model with its emphasis strength calibrated per style on the fold's training speech
-    (:func:`gesturegen.evaluation.calibration.calibrate_emphasis`); and with ``style_models``
+    (:func:`gesturegen.evaluation.calibration.calibrate_emphasis`); for each of
+    ``variance_gains`` the same model with its variance compensation calibrated on that speech
+    with that largest gain (:func:`~gesturegen.evaluation.calibration.calibrate_variance`),
+    then its emphasis strength (as ``gesturegen train`` does); with ``unlimited`` the model (and
+    with ``calibrate`` the model calibrated) without the soft limit to the training range; and
+    with ``style_models``
     (styles) the same model with, for each, a model trained on that style's pieces alone
     (prepared in the same way) attached: how generation then makes those styles. Every row's
     one-step columns are the shared model's bottom layer (a style model's own is not measured)."""
     from gesturegen.data.prepare import prepare
-    from gesturegen.evaluation.calibration import calibrate_emphasis
+    from gesturegen.evaluation.calibration import calibrate_emphasis, calibrate_variance
     from gesturegen.evaluation.quality import holdout_quality, one_step_prediction
     from gesturegen.models import train
 
@@ -67,6 +75,28 @@ def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, st
         out.append(_rows(fold, train_seed, "calibrated", q, o, seconds + took))
         out[-1]["emphasis_scale"] = dict(calibrated.emphasis_scale)
         out[-1]["calibration"] = report
+    if unlimited:
+        free = model.with_feature_range(None)
+        out.append(_rows(fold, train_seed, "shared, no limit", holdout_quality(corpus, free, seeds=range(gen_seeds)),
+                         o, seconds))
+        if calibrate:
+            t0 = time.perf_counter()
+            calibrated, report = calibrate_emphasis(corpus, free, **(calibrate_kw or {}))
+            took = time.perf_counter() - t0
+            q = holdout_quality(corpus, calibrated, seeds=range(gen_seeds))
+            out.append(_rows(fold, train_seed, "calibrated, no limit", q, o, seconds + took))
+            out[-1]["emphasis_scale"] = dict(calibrated.emphasis_scale)
+            out[-1]["calibration"] = report
+    for gain in variance_gains:
+        t0 = time.perf_counter()
+        widened, variance_report = calibrate_variance(corpus, model, max_gain=float(gain))
+        calibrated, report = calibrate_emphasis(corpus, widened, **(calibrate_kw or {}))
+        took = time.perf_counter() - t0
+        q = holdout_quality(corpus, calibrated, seeds=range(gen_seeds))
+        out.append(_rows(fold, train_seed, f"variance <= {gain:g}, calibrated", q, o, seconds + took))
+        out[-1]["emphasis_scale"] = dict(calibrated.emphasis_scale)
+        out[-1]["calibration"] = report
+        out[-1]["variance"] = variance_report
     if style_models:
         combined = model
         for style in style_models:
@@ -92,7 +122,9 @@ def _rows(fold, train_seed: int, model: str, q: dict, o: dict, seconds: float) -
                                   / t["reference"]["original"]["speed_std_cm_s"]),
                  "hellinger": float(np.mean([r["hellinger_speed"] for r in t["seeds"]])),
                  "max_excess_pct": float(max(r["max_excess_pct"] for r in t["seeds"])),
+                 "above_head_pct": float(np.mean([r.get("above_head_pct", np.nan) for r in t["seeds"]])),
                  "original_r": t["reference"]["original"]["r"],
+                 "original_above_head_pct": t["reference"]["original"].get("above_head_pct", float("nan")),
                  "mismatched_r": t["reference"].get("mismatched", {}).get("r", float("nan"))}
                 for t in q["takes"]]
     return {"fold": fold.index, "train_seed": train_seed, "model": model, "per_take": per_take,
@@ -101,11 +133,14 @@ def _rows(fold, train_seed: int, model: str, q: dict, o: dict, seconds: float) -
             "hellinger": float(np.mean([r["hellinger_speed"] for r in rows])),
             "max_excess_pct": float(max(r["max_excess_pct"] for r in rows)),
             "max_accel_ratio": float(max(r["max_accel_ratio"] for r in rows)),
+            "above_head_pct": float(np.mean([r.get("above_head_pct", np.nan) for r in rows])),
+            "original_above_head_pct": ref.get("above_head_pct", float("nan")),
             "one_step_crbm": o["crbm"], "one_step_repeat": o["repeat_last_frame"], "one_step_linear": o["linear_ar"],
             "original_r": ref["r"], "original_max_excess_pct": ref["max_excess_pct"], "train_s": seconds}
 
 
-TAKE_COLUMNS = ("r", "r_min", "std_pct", "hellinger", "max_excess_pct", "original_r", "mismatched_r")
+TAKE_COLUMNS = ("r", "r_min", "std_pct", "hellinger", "max_excess_pct", "above_head_pct", "original_r",
+                "original_above_head_pct", "mismatched_r")
 
 
 def take_table(rows: list[dict]) -> str:
@@ -168,6 +203,12 @@ def main(argv=None) -> int:
     ap.add_argument("--max-excess", type=float, default=None, metavar="PCT",
                     help="the calibration's bound on the training speech's excess over the training range "
                          "(default: none)")
+    ap.add_argument("--variance-gains", type=float, nargs="+", default=[], metavar="G",
+                    help="also measure the model with its variance compensation calibrated on the fold's "
+                         "training speech, gains up to G (one row per G), then its emphasis strength")
+    ap.add_argument("--without-limit", action="store_true",
+                    help="also measure the model (and with --calibrate-emphasis the calibrated model) without "
+                         "the soft limit to the training range")
     ap.add_argument("--json", type=Path, default=None, help="write the rows and settings here")
     args = ap.parse_args(argv)
     calibrate_kw = {k: v for k, v in (("scales", args.emphasis_scales), ("max_excess_pct", args.max_excess))
@@ -184,7 +225,8 @@ def main(argv=None) -> int:
             for seed in args.train_seeds:
                 got = run_fold(fold, cfg=cfg, train_seed=seed, gen_seeds=args.gen_seeds, prepare_kw=prepare_kw,
                                style_models=tuple(args.style_models), calibrate=args.calibrate_emphasis,
-                               calibrate_kw=calibrate_kw)
+                               calibrate_kw=calibrate_kw, variance_gains=tuple(args.variance_gains),
+                               unlimited=args.without_limit)
                 rows.extend(got)
                 blocks = ", ".join(f"{name} {a:.1f}-{b:.1f} s" for name, (a, b) in fold.blocks.items())
                 for row in got:
@@ -199,6 +241,7 @@ def main(argv=None) -> int:
     if args.json is not None:
         args.json.write_text(json.dumps({"settings": args.settings, "config": cfg.to_dict(), "fps": args.fps,
                                          "style_models": args.style_models, "calibration": calibrate_kw,
+                                         "variance_gains": args.variance_gains,
                                          "representation": args.representation, "rows": rows}, indent=1))
     return 0
 

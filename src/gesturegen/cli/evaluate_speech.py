@@ -30,6 +30,9 @@ def register(sub) -> None:
     p.add_argument("--no-rest", action="store_true", help="generate without bringing the arms to rest")
     p.add_argument("--no-emphasis", action="store_true",
                    help="generate without scaling the strokes by the speech's loudness")
+    p.add_argument("--no-variance", action="store_true",
+                   help="generate without restoring the spread of the style's poses")
+    p.add_argument("--no-limit", action="store_true", help="generate without the soft limit to the training range")
     p.add_argument("-o", "--output", default=None, metavar="REPORT.md", help="also write the table to a file")
     p.add_argument("--json", default=None, metavar="REPORT.json", help="write the measures as JSON")
     p.add_argument("--plots", default=None, metavar="DIR",
@@ -51,7 +54,8 @@ def run(args: argparse.Namespace) -> int:
     files = [str(p) for p in find_speech(args.speech)]
     model = GestureModel.load(args.model if args.model else default_model_path())
     style = model.resolve_style(args.style, option="--style")
-    options = dict(retime=not args.no_retime, rest=False if args.no_rest else None, emphasis=not args.no_emphasis)
+    options = dict(retime=not args.no_retime, rest=False if args.no_rest else None, emphasis=not args.no_emphasis,
+                   variance=not args.no_variance, limit=not args.no_limit)
     rows = speech_report(model, files, seeds=args.seeds, style=style, **options)
     reference = (model.corpus_summary or {}).get("motion_reference")
     table = format_speech_report(rows, reference)

@@ -89,6 +89,11 @@ def register(sub) -> None:
     p.add_argument("--no-emphasis", action="store_true",
                    help="play the model's strokes at their own size, not larger where the speech is loud "
                         "and smaller where it is soft")
+    p.add_argument("--no-limit", action="store_true",
+                   help="let the arms go beyond the range of the training motion (where the model keeps it)")
+    p.add_argument("--no-variance", action="store_true",
+                   help="decode the model's poses as they come, without restoring the spread of the style's "
+                        "poses that the model lacks (where the model keeps one for the style)")
     smoothing.add_argument("--paper-smoothing", action="store_true",
                            help="the paper's smoothing exactly as written, without our re-check of the "
                                 "frames its low-pass filter pushes above the threshold")
@@ -175,7 +180,8 @@ def run(args: argparse.Namespace) -> int:
     correlation = _load_curve(correlation) if isinstance(correlation, Path) else correlation
     smooth = False if args.no_smooth else "paper" if args.paper_smoothing else True
     pauses = {"retime": not args.no_retime, "rest": False if args.no_rest else None,
-              "emphasis": not args.no_emphasis}
+              "emphasis": not args.no_emphasis, "variance": not args.no_variance,
+              "limit": not args.no_limit}
     fps = check_fps(model, args.fps)
     if bulk and not args.live:
         return _run_bulk(args, model, pairs, out_dir, correlation=correlation, smooth=smooth, style=style,

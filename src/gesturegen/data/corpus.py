@@ -152,6 +152,11 @@ class Corpus(ArmSpaceFields):
     def holdout_segments(self) -> list[Segment]:
         return [s for s in self.segments if s.split == "holdout"]
 
+    def feature_range(self) -> tuple[np.ndarray, np.ndarray]:
+        """The lowest and highest value of every arm feature over the training segments."""
+        train = np.concatenate([s.motion for s in self.train_segments()])
+        return train.min(axis=0), train.max(axis=0)
+
     # ------------------------------------------------------------------ files
     def save(self, path: str | os.PathLike) -> Path:
         """Write the corpus folder atomically (a failure leaves no half-written folder)."""

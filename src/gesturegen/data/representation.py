@@ -256,6 +256,20 @@ class ArmCodec:
             out[:, idx] = e[:, j]
         return out[0] if single else out
 
+    def decode_near(self, features: np.ndarray, near_deg: np.ndarray) -> np.ndarray:
+        """Features (T, D) -> arm channels (T, C) in degrees, each frame's Euler angles the
+        ones nearest the same frame of ``near_deg`` (T, C) (for frames changed a little from
+        known ones: each keeps its turn)."""
+        f = np.asarray(features, dtype=np.float64)
+        near = np.asarray(near_deg, dtype=np.float64)
+        if self.representation == "euler":
+            return f.copy()
+        out = np.empty(near.shape)
+        for order, cols, _ in self._by_order:                 # cols: (k, 3) channel positions per joint
+            e = exp_map_to_euler(f[:, cols], order)            # (T, k, 3)
+            out[:, cols] = nearest_euler(e, near[:, cols])
+        return out
+
     def _decode_few(self, f: np.ndarray, reference_deg: np.ndarray | None) -> np.ndarray:
         """:meth:`decode` of a few frames (a live stream's push) in Python floats: the same
         operations as the vectorised path (:func:`exp_map_to_euler`, then

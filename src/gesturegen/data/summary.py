@@ -76,6 +76,11 @@ REFERENCE_PERCENTILES = (5, 25, 50, 75, 95)
 UP_AXIS = 1
 
 
+# The joint hand height is measured against, where a skeleton has it (ZEGGS, BEAT2 and most
+# mocap skeletons name it so).
+HEAD_JOINT = "Head"
+
+
 def above_head_share(wrists: np.ndarray, head: np.ndarray) -> float:
     """Share of frames in which a wrist (F, 2, 3) is higher than the head joint (F, 3)."""
     w = np.asarray(wrists, dtype=np.float64)[:, :, UP_AXIS].max(axis=1)
@@ -111,7 +116,7 @@ def motion_reference(corpus: Corpus) -> dict:
     if not arms:
         return {}
     values = space.merge(np.concatenate(arms))
-    head = "Head" if "Head" in space.skeleton.names else None
+    head = HEAD_JOINT if HEAD_JOINT in space.skeleton.names else None
     joints = list(space.wrist_joints) + ([head] if head else [])
     pos = joint_positions(space.skeleton, values, joints)
     return hand_measures(pos[:, :2], pos[:, 2] if head else None)

@@ -1,4 +1,15 @@
-"""The strength of a style's strokes, calibrated on the model's own training speech.
+"""What generation adds to a trained model, calibrated per style on its own training speech:
+the spread of the style's poses (:func:`calibrate_variance`) and the strength of its strokes
+(:func:`calibrate_emphasis`), in that order.
+
+**Pose spread.** The model's output spreads less than the poses it learned from (a model
+trained to predict the next frame regresses towards the mean).
+:func:`calibrate_variance` generates for each style's training speech and sets, per normalised
+arm feature, the gain that brings the output's standard deviation to the person's on the same
+frames, within ``[1 / max_gain, max_gain]``, about the output's own mean
+(:class:`~gesturegen.models.variance.VarianceScaling`).
+
+**Strokes.**
 
 The emphasis stage (:mod:`gesturegen.generation.emphasis`) scales each stroke by a gain set
 by the speech's loudness; ``EmphasisConfig.scale`` multiplies that gain. One setting for
@@ -18,10 +29,14 @@ from __future__ import annotations
 import numpy as np
 
 from ..defaults import GIBBS_STEPS
+from ..generation.generate import generate_features
+from ..models.variance import VarianceScaling
 from . import metrics as M
+from .heldout import audio_span
 from .quality import training_check, training_reference
 
-__all__ = ["EMPHASIS_SCALES", "CALIBRATION_SEEDS", "MAX_EXCESS_PCT", "calibrate_emphasis", "format_calibration"]
+__all__ = ["EMPHASIS_SCALES", "CALIBRATION_SEEDS", "MAX_EXCESS_PCT", "MAX_VARIANCE_GAIN", "calibrate_emphasis",
+           "calibrate_variance", "format_calibration", "format_variance"]
 
 # The scales tried, from a little softer than the emphasis stage's own gains to 30 % stronger.
 # Chosen on validation folds (docs/model-selection.md, "Emphasis strength per style"): up to
@@ -33,6 +48,84 @@ CALIBRATION_SEEDS = (0, 1, 2)
 # No bound on the training speech's excess over the training range by default: a bound of
 # 10 % there held most scales near 1 on the folds, and the gains with them (the same section).
 MAX_EXCESS_PCT = None
+
+
+# The largest factor by which the variance compensation widens (or narrows) a feature's spread.
+MAX_VARIANCE_GAIN = 1.5
+
+
+def _in_style_model(model, style: str, change):
+    """``model`` with ``change`` applied to the model that generates ``style``."""
+    own = model.style_models.get(style)
+    if own is not None:
+        return model.with_style_model(change(own))
+    return change(model)
+
+
+def calibrate_variance(corpus, model, *, seeds=CALIBRATION_SEEDS, max_gain: float = MAX_VARIANCE_GAIN,
+                       gibbs_steps: int = GIBBS_STEPS):
+    """Set each style's global-variance compensation on the training speech of ``corpus``.
+
+    For every style of ``model`` with training speech in ``corpus``: the model's own output
+    (normalised arm features, :func:`~gesturegen.generation.generate.generate_features`) for
+    each of that style's training segments with speech, seeds ``seeds`` (correlations drawn
+    uniformly, as :func:`~gesturegen.evaluation.quality.training_check` draws them), against
+    the person's arm features on the same segments in the same units. Per feature: ``centre``
+    the output's mean, ``gain`` the person's standard deviation over the output's, clipped to
+    ``[1 / max_gain, max_gain]``.
+
+    Returns
+    -------
+    (model, report)
+        A copy of ``model`` with the scalings (``model.variance_scaling``; a style with a model
+        of its own gets it there), and per style the feature names, the person's and the
+        output's standard deviations, the gains and the frames measured.
+    """
+    if not (isinstance(max_gain, (int, float)) and not isinstance(max_gain, bool) and max_gain >= 1):
+        raise ValueError(f"max_gain must be a number >= 1, got {max_gain!r}")
+    fps = float(corpus.fps)
+    recs = {r.stem: r for r in corpus.recordings}
+    cache: dict = {}
+    report: dict = {"seeds": [int(s) for s in seeds], "max_gain": float(max_gain), "styles": {}}
+    out = model
+    for style in model.styles:
+        segs = [s for s in corpus.train_segments(paired=True) if recs[s.recording].style == style]
+        if not segs:
+            continue
+        gen_model = model.for_style(style)
+        real, made = [], []
+        for k, seg in enumerate(segs):
+            clip, sr = audio_span(recs[seg.recording], seg.start_frame, seg.n_frames, fps, cache=cache)
+            person = gen_model.normalise(seg.motion)
+            for s in seeds:
+                z = generate_features(gen_model, clip, sr=sr, seed=1000 * int(s) + k, correlation="random",
+                                      gibbs_steps=gibbs_steps, style=style)
+                n = min(z.shape[0], person.shape[0])
+                made.append(z[:n])
+                real.append(person[:n])
+        real, made = np.concatenate(real), np.concatenate(made)
+        sd_real, sd_made = real.std(axis=0), made.std(axis=0)
+        gain = np.clip(sd_real / np.maximum(sd_made, 1e-12), 1.0 / max_gain, max_gain)
+        scaling = VarianceScaling(made.mean(axis=0), gain)
+        report["styles"][style] = {"features": list(gen_model.arm_space.feature_names),
+                                   "person_std": [float(v) for v in sd_real], "model_std": [float(v) for v in sd_made],
+                                   "gain": [float(v) for v in gain], "frames": int(made.shape[0])}
+        out = _in_style_model(out, style, lambda m, sc=scaling, st=style: m.with_variance_scaling({st: sc}))
+    return out, report
+
+
+def format_variance(report: dict) -> str:
+    """:func:`calibrate_variance`'s report as a Markdown table: per style, the ratio of the
+    model's standard deviation to the person's (its median and range over the features) and
+    the gains."""
+    lines = ["| style | frames | model std / person's (median, range) | gain (median, range) |",
+             "| --- | --- | --- | --- |"]
+    for style, got in report["styles"].items():
+        ratio = np.asarray(got["model_std"]) / np.maximum(np.asarray(got["person_std"]), 1e-12)
+        gain = np.asarray(got["gain"])
+        lines.append(f"| {style} | {got['frames']} | {np.median(ratio):.2f} ({ratio.min():.2f}-{ratio.max():.2f}) | "
+                     f"{np.median(gain):.2f} ({gain.min():.2f}-{gain.max():.2f}) |")
+    return "\n".join(lines)
 
 
 def _style_reference(ref: dict, style: str, fps: float) -> dict | None:
@@ -49,10 +142,7 @@ def _style_reference(ref: dict, style: str, fps: float) -> dict | None:
 
 def _with_scale(model, style: str, scale: float):
     """``model`` with ``style``'s emphasis scale set, in the model that generates the style."""
-    own = model.style_models.get(style)
-    if own is not None:
-        return model.with_style_model(own.with_emphasis_scale({style: scale}))
-    return model.with_emphasis_scale({style: scale})
+    return _in_style_model(model, style, lambda m: m.with_emphasis_scale({style: scale}))
 
 
 def calibrate_emphasis(corpus, model, *, scales=EMPHASIS_SCALES, seeds=CALIBRATION_SEEDS,

@@ -14,17 +14,23 @@ of the wrist-speed histogram to the original's), plus two checks of "lively but 
   of the real held-out motion is reported beside it;
 * ``max_accel_ratio`` — the largest wrist acceleration of the generated motion over the
   smoothing threshold (the training motion's largest, same measure:
-  :func:`gesturegen.generation.smoothing.wrist_acceleration`); the bar: at most 1.
+  :func:`gesturegen.generation.smoothing.wrist_acceleration`); the bar: at most 1;
+
+and where the hands are: ``above_head_pct``, the share of frames with a wrist above the head
+(the neutral body's head: only the arms move), beside the person's own on the same stretch
+(for a skeleton with a joint named ``Head``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..data.summary import HEAD_JOINT, above_head_share
 from ..defaults import GIBBS_STEPS
 from ..generation.generate import at_frame_rate, generator_for
 from ..generation.smoothing import wrist_acceleration
 from ..models.crbm import history_windows
+from ..motion.kinematics import joint_positions
 from ..motion.types import Motion
 from . import metrics as M
 from .heldout import audio_span, clip_metrics, heldout_stretches, metric_bins, reference_histograms, style_options
@@ -64,6 +70,13 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_
     refs = [reference_histograms(st["positions"]["original"], **kw) for st, kw in zip(stretches, kws)]
     holdout = corpus.holdout_segments()
     bounds = training_range(corpus)
+    head = (joint_positions(corpus.skeleton, corpus.arm_space.neutral_pose[None], [HEAD_JOINT])[:, 0]
+            if HEAD_JOINT in corpus.skeleton.names else None)
+
+    def above_head(pos: np.ndarray) -> dict:
+        if head is None:                 # a skeleton without a joint of that name: not measured
+            return {}
+        return {"above_head_pct": 100 * above_head_share(pos, np.repeat(head, pos.shape[0], axis=0))}
 
     def range_check(features: np.ndarray) -> dict:
         excess = range_excess(features, bounds)
@@ -85,7 +98,7 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_
         rows = []
         for k, st in enumerate(stretches):
             if c in st["positions"]:
-                rows.append(measure(st["positions"][c], k, st["n_frames"]))
+                rows.append(dict(measure(st["positions"][c], k, st["n_frames"]), **above_head(st["positions"][c])))
                 takes[k]["reference"][c] = dict(rows[-1])
         if rows:
             reference[c] = mean(rows)
@@ -117,7 +130,7 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_
                     gen = at_frame_rate(gen, fps)     # a model of another frame rate, as it writes here
             n = min(gen.n_frames, st["n_frames"])
             pos = M.wrist_positions(gen, corpus.wrist_joints)[:n]
-            rows.append(measure(pos, k, n))
+            rows.append(dict(measure(pos, k, n), **above_head(pos)))
             arms = space.codec.encode(gen.values[:n][:, cols])
             arms_all.append(arms)
             acc = float(wrist_acceleration(pos, fps=fps).max())
@@ -166,9 +179,9 @@ def format_quality(q: dict) -> str:
 
 
 def training_range(corpus) -> tuple[np.ndarray, np.ndarray]:
-    """The lowest and highest value of every arm feature over the corpus's training segments."""
-    train = np.concatenate([s.motion for s in corpus.train_segments()])
-    return train.min(axis=0), train.max(axis=0)
+    """The lowest and highest value of every arm feature over the corpus's training segments
+    (:meth:`~gesturegen.data.corpus.Corpus.feature_range`)."""
+    return corpus.feature_range()
 
 
 def range_excess(features: np.ndarray, bounds: tuple[np.ndarray, np.ndarray]) -> np.ndarray:

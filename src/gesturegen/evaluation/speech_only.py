@@ -33,7 +33,7 @@ import numpy as np
 
 from ..audio.load import load_audio
 from ..audio.prosody import extract_prosody, speech_reference
-from ..data.summary import hand_measures
+from ..data.summary import HEAD_JOINT, hand_measures
 from ..errors import ConfigError
 from ..generation.generate import generator_for, model_prosody_config
 from ..motion.kinematics import joint_positions
@@ -42,7 +42,6 @@ from .metrics import lagged_correlation, noise_floor_clip, summed_wrist_speed
 
 PAUSE_BELOW_DB = 20.0      # frames this far under the speech level are quiet ...
 MIN_PAUSE_S = 0.3          # ... and pause frames when the quiet lasts at least this long
-HEAD_JOINT = "Head"
 
 __all__ = ["SpeechRow", "speech_report", "format_speech_report", "pause_frames", "PAUSE_BELOW_DB", "MIN_PAUSE_S"]
 

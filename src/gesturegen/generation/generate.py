@@ -39,6 +39,8 @@ from ..data.channels import rotation_channel_index, unwrap_degrees
 from ..data.resample import resample_motion
 from ..defaults import GIBBS_STEPS
 from ..errors import ConfigError, GestureGenError, ModelError
+from ..models.ranges import FeatureRange, limit_arms
+from ..models.variance import VarianceScaling
 from ..motion.bvh import read_bvh
 from ..motion.types import Motion
 from .emphasis import EmphasisConfig, emphasis_gain, emphasise
@@ -241,8 +243,11 @@ def _prepare(model, audio, *, sr, seed, correlation, seed_pose: np.ndarray, styl
 
 @dataclass(frozen=True)
 class Pauses:
-    """What generation does with the speech's level (:mod:`.pauses`, :mod:`.emphasis`):
-    ``retime``, ``emphasis`` and ``rest`` on or off, and their settings."""
+    """What generation does after the model: the style's global-variance compensation of the
+    model's output (``variance``: :class:`~gesturegen.models.variance.VarianceScaling`, or None
+    for none); with the speech's level (:mod:`.pauses`, :mod:`.emphasis`): ``retime``,
+    ``emphasis`` and ``rest`` on or off, and their settings; and last the soft limit to the
+    training range (``limit``: :class:`~gesturegen.models.ranges.FeatureRange`, or None)."""
 
     retime: bool = True
     rest: bool = True
@@ -251,29 +256,39 @@ class Pauses:
     emphasis: bool = True
     emphasis_config: EmphasisConfig = EmphasisConfig()
     start_at_rest: bool = True     # the output blends in from rest (not when an initial pose is given)
+    variance: VarianceScaling | None = None
+    limit: FeatureRange | None = None
 
 
-def check_pauses(model, *, retime, rest, emphasis=True, initial_pose=None, style: str | None = None) -> Pauses:
-    """The pause options of generation: ``retime`` and ``emphasis`` True/False; ``rest`` True,
-    False or None (None: when the model has a rest pose; True for a model without one is a
-    ConfigError). With an ``initial_pose`` the output starts from it, not from rest. The
-    emphasis stage takes ``style``'s strength from the model (``model.emphasis_scale``; the
-    default style for None)."""
-    for name, v in (("retime", retime), ("rest", rest), ("emphasis", emphasis)):
+def check_pauses(model, *, retime, rest, emphasis=True, initial_pose=None, style: str | None = None,
+                 variance=True, limit=True) -> Pauses:
+    """The options of the stages after the model: ``retime``, ``emphasis``, ``variance`` and
+    ``limit`` True/False; ``rest`` True, False or None (None: when the model has a rest pose;
+    True for a model without one is a ConfigError). With an ``initial_pose`` the output starts
+    from it, not from rest. The emphasis stage takes ``style``'s strength from the model
+    (``model.emphasis_scale``), ``variance`` its global-variance compensation
+    (``model.variance_scaling``; none where the style has none; the default style for None),
+    and ``limit`` its training range (``model.feature_range``; none for a model without one)."""
+    for name, v in (("retime", retime), ("rest", rest), ("emphasis", emphasis), ("variance", variance),
+                    ("limit", limit)):
         if not (v is None or isinstance(v, (bool, np.bool_))):
             raise ConfigError(name, f"expected True or False, got {v!r}")
     has = model.arm_space.has_rest
     if rest and not has:
         raise ConfigError("rest", "the model has no rest pose (its corpus was prepared before rest poses were "
                                   "measured); prepare and train again, or generate without rest")
-    scale = model.emphasis_scale.get(model.resolve_style(style), 1.0)
+    style = model.resolve_style(style)
+    scale = model.emphasis_scale.get(style, 1.0)
     return Pauses(retime=bool(retime) if retime is not None else True, rest=has if rest is None else bool(rest),
                   emphasis=bool(emphasis) if emphasis is not None else True, start_at_rest=initial_pose is None,
-                  emphasis_config=EmphasisConfig(scale=scale))
+                  emphasis_config=EmphasisConfig(scale=scale),
+                  variance=model.variance_scaling.get(style) if variance in (None, True) else None,
+                  limit=model.feature_range if limit in (None, True) else None)
 
 
 def apply_pauses(model, arms: np.ndarray, pros: Prosody, pauses: Pauses) -> np.ndarray:
-    """Decoded arm channels (T, C) retimed, emphasised and brought to rest in the pauses of ``pros``."""
+    """Decoded arm channels (T, C) retimed, emphasised, kept near the training range and brought
+    to rest in the pauses of ``pros``."""
     n = arms.shape[0]
     pitch_hz, intensity_db = pros.pitch_hz[:n], pros.intensity_db[:n]
     ref = speech_reference(pitch_hz, intensity_db)          # the recording's speech level, for all three
@@ -283,6 +298,8 @@ def apply_pauses(model, arms: np.ndarray, pros: Prosody, pauses: Pauses) -> np.n
     if pauses.emphasis:
         gain = emphasis_gain(intensity_db, level_db=ref.level_db, config=pauses.emphasis_config)
         arms = emphasise(arms, gain, fps=model.fps, config=pauses.emphasis_config)
+    if pauses.limit is not None:          # the model's motion, widened: not the rest pose
+        arms, _ = limit_arms(arms, model.arm_space.codec, pauses.limit)
     if pauses.rest:
         space = model.arm_space
         active = speech_activity(pitch_hz, intensity_db, fps=model.fps, config=pauses.rest_config, reference=ref)
@@ -344,6 +361,8 @@ def at_frame_rate(motion: Motion, fps: float) -> Motion:
 def _finish(model, z: np.ndarray, *, smooth: bool | str, prosody: Prosody, pauses: Pauses,
             fps: float | None = None) -> Motion:
     space = model.arm_space
+    if pauses.variance is not None:
+        z = pauses.variance.apply(z)                          # the output only: the chain ran on its own
     arms = space.decode(space.denormalise(z))                 # the first frame nearest the neutral pose
     arms = apply_pauses(model, arms, prosody, pauses)
     if smooth and arms.shape[0] >= 3:
@@ -365,7 +384,8 @@ def check_gibbs_steps(gibbs_steps) -> int:
 def generate(model, audio, *, sr: int | None = None, seed=None, correlation="sample",
              initial_pose=None, gibbs_steps: int = GIBBS_STEPS, smooth: bool | str = True,
              style: str | None = None, retime: bool = True, rest: bool | None = None,
-             emphasis: bool = True, fps: float | None = None) -> Motion:
+             emphasis: bool = True, variance: bool = True, limit: bool = True,
+             fps: float | None = None) -> Motion:
     """Generate arm gestures for speech.
 
     Parameters
@@ -402,6 +422,13 @@ def generate(model, audio, *, sr: int | None = None, seed=None, correlation="sam
     emphasis : bool
         Let the strokes grow with the speech's loudness and shrink when it is soft
         (:mod:`.emphasis`).
+    variance : bool
+        Restore the spread of the style's poses that the model's output lacks
+        (global-variance compensation, :mod:`gesturegen.models.variance`), where the model
+        keeps one for the style (``model.variance_scaling``).
+    limit : bool
+        Keep every arm feature inside the range of the training motion, softly
+        (:mod:`gesturegen.models.ranges`), where the model keeps that range.
     fps : float, optional
         Output frame rate; default ``model.output_fps`` (the frame rate of the motion the
         model learned from: a model trained at 15 fps from 30 fps capture gives 30 fps,
@@ -423,11 +450,26 @@ def generate(model, audio, *, sr: int | None = None, seed=None, correlation="sam
     model = model.for_style(style)          # a style with a model of its own is generated by it
     fps = check_fps(model, fps)
     pauses = check_pauses(model, retime=retime, rest=rest, emphasis=emphasis, initial_pose=initial_pose,
-                          style=style)
+                          style=style, variance=variance, limit=limit)
     p = _prepare(model, audio, sr=sr, seed=seed, correlation=correlation,
                  seed_pose=seed_frames(model, initial_pose), style=style)
     z = model.generate_normalised(p.seed, p.labels, gibbs_steps=k, rng=p.rng)
     return _finish(model, z, smooth=smooth, prosody=p.prosody, pauses=pauses, fps=fps)
+
+
+def generate_features(model, audio, *, sr: int | None = None, seed=None, correlation="sample",
+                      gibbs_steps: int = GIBBS_STEPS, style: str | None = None) -> np.ndarray:
+    """The model's own output for speech: its normalised arm features [shape=(T, F)], before
+    every stage after the model (variance compensation, pauses, emphasis, smoothing); the
+    same chain as :func:`generate` with the same arguments runs (from the neutral pose).
+    ``model`` must generate ``style`` itself (``model.for_style(style)``)."""
+    k = check_gibbs_steps(gibbs_steps)
+    style = model.resolve_style(style)
+    if model.for_style(style) is not model:
+        raise ConfigError("model", f"the style {style!r} has a model of its own: pass model.for_style(style)")
+    p = _prepare(model, audio, sr=sr, seed=seed, correlation=correlation, seed_pose=seed_frames(model, None),
+                 style=style)
+    return np.asarray(model.generate_normalised(p.seed, p.labels, gibbs_steps=k, rng=p.rng), dtype=np.float64)
 
 
 def generator_for(model) -> Callable[..., Motion]:
@@ -499,7 +541,7 @@ def generate_many(model, audios: Sequence, *, sr: int | None = None, seeds: Sequ
                   smooth: bool | str = True, batch: bool = True, style: str | None = None,
                   batch_size: int = BATCH_SIZE, workers: int | None = None,
                   retime: bool = True, rest: bool | None = None, emphasis: bool = True,
-                  fps: float | None = None) -> list[Motion]:
+                  variance: bool = True, limit: bool = True, fps: float | None = None) -> list[Motion]:
     """Generate for several utterances: batches of chains in matrix products, batches over processes.
 
     Every utterance gets ``style`` (default: the model's default style).
@@ -526,7 +568,7 @@ def generate_many(model, audios: Sequence, *, sr: int | None = None, seeds: Sequ
     style = model.resolve_style(style)
     model = model.for_style(style)          # as generate(): the style's own model where it has one
     pauses = check_pauses(model, retime=retime, rest=rest, emphasis=emphasis, initial_pose=initial_pose,
-                          style=style)
+                          style=style, variance=variance, limit=limit)
     fps = check_fps(model, fps)
     audios = list(audios)
     seeds = list(range(len(audios))) if seeds is None else list(seeds)

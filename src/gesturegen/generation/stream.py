@@ -49,6 +49,7 @@ from ..audio.prosody import (
 from ..defaults import GIBBS_STEPS
 from ..errors import AudioError, ConfigError, GestureGenError, ModelError
 from ..models.chains import ChainRunner
+from ..models.ranges import limit_arms
 from ..motion.types import Motion
 from .emphasis import Emphasiser, emphasis_gain
 from .generate import (
@@ -102,8 +103,9 @@ class GestureStream:
         "random": 2 s stretches of training correlation values drawn uniformly (the paper's
         pseudo-random values); a number or four numbers: constants (see
         :func:`gesturegen.generation.correlation_track`).
-    initial_pose, gibbs_steps, smooth, retime, rest, emphasis
-        As for :func:`gesturegen.generation.generate`. The retiming and the emphasis run frame
+    initial_pose, gibbs_steps, smooth, retime, rest, emphasis, variance, limit
+        As for :func:`gesturegen.generation.generate`. The variance compensation and the range
+        limit act on each frame alone, as offline; the retiming and the emphasis run frame
         by frame as offline (against the speech level heard so far); the rest weight of a
         frame sees the speech up to the label window's edge ahead of it, so the arms leave
         rest later than offline when speech resumes, no faster than the offline ramp
@@ -133,7 +135,8 @@ class GestureStream:
     def __init__(self, model, *, sr: int, seed=None, correlation="random", initial_pose=None,
                  gibbs_steps: int = GIBBS_STEPS, smooth: bool | str = True, block_frames: int | None = None,
                  context_s: float | None = None, margin_s: float | None = None, style: str | None = None,
-                 retime: bool = True, rest: bool | None = None, emphasis: bool = True):
+                 retime: bool = True, rest: bool | None = None, emphasis: bool = True, variance: bool = True,
+                 limit: bool = True):
         if isinstance(sr, bool) or not isinstance(sr, (int, np.integer)) or sr <= 0:
             raise ConfigError("sr", f"must be a positive whole number of samples per second, got {sr!r}")
         if block_frames is None:
@@ -153,7 +156,7 @@ class GestureStream:
         self._steps = check_gibbs_steps(gibbs_steps)
         self._smooth = check_smooth(smooth)
         self._pauses = check_pauses(model, retime=retime, rest=rest, emphasis=emphasis, initial_pose=initial_pose,
-                                    style=self.style)
+                                    style=self.style, variance=variance, limit=limit)
         self._retimer = Retimer(fps=self.fps, config=self._pauses.retime_config)
         self._emphasiser = Emphasiser(fps=self.fps, config=self._pauses.emphasis_config)
         self._block = int(block_frames)
@@ -174,6 +177,7 @@ class GestureStream:
         space = model.arm_space
         self._wrist_fn = arm_space_wrist_fn(space)
         self._last_decoded = space.neutral_arms.astype(np.float64)   # as generate()
+        self._last_features = None                     # the range limit's last frame
         # what has arrived and what has been made of it
         self._audio = np.empty(0, dtype=np.float64)   # samples from _audio_start on
         self._audio_start = 0                          # index (in the whole stream) of _audio[0]
@@ -334,6 +338,8 @@ class GestureStream:
     def _finish(self, z: np.ndarray, *, final: bool) -> np.ndarray:
         m = self.model
         if z.shape[0]:
+            if self._pauses.variance is not None:
+                z = self._pauses.variance.apply(z)      # as generate(): the output, not the chain's history
             # decoding keeps Euler angles continuous: each frame nearest the one before
             arms = m.arm_space.decode(m.arm_space.denormalise(z), reference_deg=self._last_decoded)
             self._last_decoded = arms[-1]
@@ -352,9 +358,10 @@ class GestureStream:
     _REST_WINDOW_S = 3.0
 
     def _paused(self, arms: np.ndarray, *, final: bool) -> np.ndarray:
-        """The pause and emphasis stage (:mod:`.pauses`, :mod:`.emphasis`) of newly decoded frames."""
+        """The pause and emphasis stage (:mod:`.pauses`, :mod:`.emphasis`) and the range limit
+        (:mod:`gesturegen.models.ranges`) of newly decoded frames."""
         p = self._pauses
-        if not (p.retime or p.rest or p.emphasis):
+        if not (p.retime or p.rest or p.emphasis or p.limit is not None):
             return arms
         if p.retime:                      # the retiming plays from the model's frames kept here
             self._decoded = np.concatenate([self._decoded, arms])
@@ -392,6 +399,9 @@ class GestureStream:
             gain = emphasis_gain(self._intensity_db[t0:t0 + n], level_db=self._level_db[t0:t0 + n],
                                  config=p.emphasis_config)
             out = np.stack([self._emphasiser.step(out[j], gain[j]) for j in range(n)])
+        if p.limit is not None:           # encoded continuing from the last push's features
+            out, self._last_features = limit_arms(out, space.codec, p.limit, previous=self._last_features,
+                                                  frame_by_frame=True)
         if p.rest:                        # the blend is frame by frame: all of this push's in one call
             out = blend_to_rest(out, space.rest_arms, weights, joints=space.joint_rotations)
         if p.retime:                      # frames before the play position are not needed again

@@ -34,6 +34,10 @@ def format_model_info(info: dict) -> str:
     if info.get("emphasis_scale"):
         lines.append("emphasis    " + ", ".join(f"{st} x{v:g}" for st, v in info["emphasis_scale"].items())
                      + " (strength of the strokes per style, calibrated on the training speech)")
+    if info.get("variance_gain"):
+        lines.append("variance    " + ", ".join(f"{st} x{g['min']:.2f}-{g['max']:.2f} (median {g['median']:.2f})"
+                                               for st, g in info["variance_gain"].items())
+                     + " (spread of the poses per style, calibrated on the training speech)")
     if info.get("train_seconds") is not None:
         lines.append(f"training    {info['train_seconds']:.1f} s of motion"
                      + (f", {info['training_seconds']:.0f} s to train" if info.get("training_seconds") else "")

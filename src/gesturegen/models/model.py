@@ -44,11 +44,13 @@ from .crbm import PARAM_NAMES as CRBM_PARAMS
 from .fcrbm import FCRBM
 from .fcrbm import PARAM_NAMES as FCRBM_PARAMS
 from .hfcrbm import HFCRBM
+from .ranges import FeatureRange
+from .variance import VarianceScaling
 
 FORMAT = "gesturegen-model"
-FORMAT_VERSION = 3        # 2: the arm space and label layout as objects, styles, per-frame pool styles;
-#                           3: style models, emphasis scales
-READABLE_VERSIONS = (1, 2, 3)
+FORMAT_VERSION = 4        # 2: the arm space and label layout as objects, styles, per-frame pool styles;
+#                           3: style models, emphasis scales; 4: variance scaling per style, feature range
+READABLE_VERSIONS = (1, 2, 3, 4)
 _STYLE_PREFIX = "style{}."
 _POOL_ARRAYS = ("correlations", "prosody", "pool_style")
 
@@ -106,6 +108,14 @@ class GestureModel(ArmSpaceFields):
         For some of :attr:`styles`, the strength of the emphasis stage's strokes
         (``EmphasisConfig.scale``; 1 for a style not listed), calibrated on the training
         speech (:func:`gesturegen.evaluation.calibration.calibrate_emphasis`).
+    variance_scaling : Mapping[str, VarianceScaling]
+        For some of :attr:`styles`, the global-variance compensation of the model's output
+        (:mod:`gesturegen.models.variance`; none for a style not listed), calibrated on the
+        training speech (:func:`gesturegen.evaluation.calibration.calibrate_variance`).
+    feature_range : FeatureRange, optional
+        The lowest and highest value of each arm feature over the training motion
+        (:mod:`gesturegen.models.ranges`): generation keeps the arms inside it. None (a model
+        written before it was kept): no limit.
     """
 
     def __init__(self, stack: HFCRBM, *, fps: float, arm_space: ArmSpace, label_layout: LabelLayout,
@@ -113,7 +123,9 @@ class GestureModel(ArmSpaceFields):
                  corpus_config: dict | None = None, corpus_summary: dict | None = None,
                  train_config: dict | None = None, training: dict | None = None, version: str | None = None,
                  style_models: Mapping[str, GestureModel] | None = None,
-                 emphasis_scale: Mapping[str, float] | None = None):
+                 emphasis_scale: Mapping[str, float] | None = None,
+                 variance_scaling: Mapping[str, VarianceScaling] | None = None,
+                 feature_range: FeatureRange | None = None):
         self.stack = stack
         self.fps = float(fps)
         self.arm_space = arm_space
@@ -153,6 +165,8 @@ class GestureModel(ArmSpaceFields):
         for sub in (style_models or {}).values():
             self._attach(sub)
         self.emphasis_scale = self._checked_scales(emphasis_scale or {})
+        self.variance_scaling = self._checked_variance(variance_scaling or {})
+        self.feature_range = self._checked_range(feature_range)
 
     @classmethod
     def from_corpus(cls, stack: HFCRBM, corpus, *, train_config: dict | None = None,
@@ -194,7 +208,8 @@ class GestureModel(ArmSpaceFields):
         default = corpus.default_style if corpus.default_style in styles else None
         return cls(stack, fps=corpus.fps, arm_space=corpus.arm_space, label_layout=layout, correlations=corr,
                    prosody=pros, pool_style=pool_style, default_style=default, corpus_config=corpus.config,
-                   corpus_summary=summary, train_config=train_config, training=training)
+                   corpus_summary=summary, train_config=train_config, training=training,
+                   feature_range=FeatureRange(*corpus.feature_range()))
 
     @property
     def output_fps(self) -> float:
@@ -250,6 +265,46 @@ class GestureModel(ArmSpaceFields):
         is not a positive number."""
         out = copy.copy(self)
         out.emphasis_scale = {**self.emphasis_scale, **self._checked_scales(scales)}
+        return out
+
+    def with_variance_scaling(self, scalings: Mapping[str, VarianceScaling | None]) -> GestureModel:
+        """A copy of this model whose output in ``style`` is scaled by ``scalings[style]``
+        (:class:`~gesturegen.models.variance.VarianceScaling`; None removes a style's),
+        the other styles keeping theirs. The copy shares this model's arrays. ConfigError for
+        an unknown style or a scaling of another number of features."""
+        out = copy.copy(self)
+        merged = {**self.variance_scaling, **dict(scalings)}
+        out.variance_scaling = self._checked_variance({k: v for k, v in merged.items() if v is not None})
+        return out
+
+    def with_feature_range(self, bounds: FeatureRange | None) -> GestureModel:
+        """A copy of this model that keeps its generated arms inside ``bounds`` (None: no
+        limit). The copy shares this model's arrays."""
+        out = copy.copy(self)
+        out.feature_range = self._checked_range(bounds)
+        return out
+
+    def _checked_range(self, bounds) -> FeatureRange | None:
+        if bounds is None:
+            return None
+        if not isinstance(bounds, FeatureRange):
+            raise ConfigError("feature_range", f"expected a FeatureRange, got {type(bounds).__name__}")
+        if bounds.n_features != self.stack.n_channels:
+            raise ConfigError("feature_range", f"it has {bounds.n_features} features, the model "
+                                               f"{self.stack.n_channels}")
+        return bounds
+
+    def _checked_variance(self, scalings: Mapping[str, VarianceScaling]) -> dict[str, VarianceScaling]:
+        out = {}
+        for style, v in dict(scalings).items():
+            if style not in self.styles:
+                raise ConfigError("variance_scaling", unknown_style_message(style, self.styles))
+            if not isinstance(v, VarianceScaling):
+                raise ConfigError("variance_scaling", f"expected VarianceScaling values, got {type(v).__name__}")
+            if v.n_features != self.stack.n_channels:
+                raise ConfigError("variance_scaling", f"the scaling of {style!r} has {v.n_features} features, "
+                                                      f"the model {self.stack.n_channels}")
+            out[str(style)] = v
         return out
 
     def _checked_scales(self, scales: Mapping[str, float]) -> dict[str, float]:
@@ -334,6 +389,9 @@ class GestureModel(ArmSpaceFields):
                                                            self.corpus_summary.get("recordings", [])]),
                 "training_seconds": self.training.get("seconds"), "training_seed": self.training.get("seed"),
                 "emphasis_scale": dict(sorted(self.emphasis_scale.items())),
+                "variance_gain": {st: {"min": float(v.gain.min()), "median": float(np.median(v.gain)),
+                                       "max": float(v.gain.max())}
+                                  for st, v in sorted(self.variance_scaling.items())},
                 "style_models": {st: {k: v for k, v in m.describe().items() if k != "style_models"}
                                  for st, m in sorted(self.style_models.items())}}
 
@@ -374,14 +432,16 @@ class GestureModel(ArmSpaceFields):
             "corpus_config": self.corpus_config,
             "corpus_summary": self.corpus_summary, "train_config": self.train_config,
             "training": self.training, "emphasis_scale": self.emphasis_scale,
+            "variance_scaling": {st: v.to_dict() for st, v in sorted(self.variance_scaling.items())},
+            "feature_range": None if self.feature_range is None else self.feature_range.to_dict(),
             "shapes": {k: list(np.shape(v)) for k, v in arrays.items()},
         }
         return meta, arrays
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> GestureModel:
-        """Read a model folder written by :meth:`save` (format version 3), or by a gesturegen
-        writing version 1 or 2 (no pickle); ModelError when it is not one."""
+        """Read a model folder written by :meth:`save` (format version 4), or by a gesturegen
+        writing version 1, 2 or 3 (no pickle); ModelError when it is not one."""
         meta, arrays = read_folder(path, "model", fmt=FORMAT, version=READABLE_VERSIONS, error=ModelError,
                                    what="model", remedy="train the model again with this gesturegen "
                                                         "(`gesturegen train CORPUS -o MODEL`)")
@@ -434,11 +494,23 @@ class GestureModel(ArmSpaceFields):
                        pool_style=arrays.get("pool_style"), default_style=meta.get("default_style"),
                        corpus_config=meta.get("corpus_config"), corpus_summary=meta.get("corpus_summary"),
                        train_config=meta.get("train_config"), training=meta.get("training"),
-                       version=meta.get("version"), emphasis_scale=meta.get("emphasis_scale"))
+                       version=meta.get("version"), emphasis_scale=meta.get("emphasis_scale"),
+                       variance_scaling=_variance_from_meta(meta.get("variance_scaling")),
+                       feature_range=(None if meta.get("feature_range") is None
+                                      else FeatureRange.from_dict(meta["feature_range"])))
         except ConfigError as exc:
             raise ModelError(Path(path) / "model.json", exc.message) from None
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelError(path, f"model files are inconsistent ({exc}); train the model again") from None
+
+
+def _variance_from_meta(entry) -> dict[str, VarianceScaling]:
+    """model.json's ``variance_scaling`` (absent before format 4): style -> scaling."""
+    if entry is None:
+        return {}
+    if not isinstance(entry, dict):
+        raise ConfigError("variance_scaling", "expected an object of styles")
+    return {str(style): VarianceScaling.from_dict(v) for style, v in entry.items()}
 
 
 def style_model_problem(sub: GestureModel, *, styles, fps: float, arm_space: ArmSpace,

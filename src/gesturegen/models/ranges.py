@@ -1,0 +1,126 @@
+"""The range of the training poses, and the soft limit that keeps generated arms near it.
+
+A model keeps, per arm feature (an Euler channel, or one component of a joint's exponential
+map, :mod:`gesturegen.data.representation`), the lowest and highest value of its training
+motion. The stages after the model widen what it makes (the variance compensation, the
+emphasis), and a widened pose can leave the range people were seen in: an elbow bent further
+than the person ever bent it. :func:`soft_limit` passes every value inside the range as it
+is and compresses those beyond it smoothly (a tanh of slope 1 at the edge), so that none goes
+more than ``margin`` of the range beyond it (docs/design "Range limit").
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ConfigError
+
+__all__ = ["FeatureRange", "soft_limit", "limit_arms", "LIMIT_MARGIN"]
+
+# How far beyond its training range (a share of the range) the limit lets a feature go, at most.
+LIMIT_MARGIN = 0.05
+
+
+@dataclass(frozen=True, eq=False)
+class FeatureRange:
+    """The lowest and highest value of each arm feature over the training motion [shape=(F,)]."""
+
+    low: np.ndarray
+    high: np.ndarray
+
+    def __post_init__(self):
+        lo = np.asarray(self.low, dtype=np.float64)
+        hi = np.asarray(self.high, dtype=np.float64)
+        if lo.ndim != 1 or hi.shape != lo.shape or lo.size == 0:
+            raise ConfigError("feature_range", f"low and high must be two equal, non-empty vectors, got shapes "
+                                               f"{lo.shape} and {hi.shape}")
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(hi >= lo)):
+            raise ConfigError("feature_range", "low and high must be finite, with low <= high")
+        lo.flags.writeable = hi.flags.writeable = False
+        object.__setattr__(self, "low", lo)
+        object.__setattr__(self, "high", hi)
+
+    @property
+    def n_features(self) -> int:
+        return int(self.low.size)
+
+    def to_dict(self) -> dict:
+        return {"low": [float(v) for v in self.low], "high": [float(v) for v in self.high]}
+
+    @classmethod
+    def from_dict(cls, d: Mapping) -> FeatureRange:
+        """From :meth:`to_dict`; ConfigError when it is not one."""
+        if not isinstance(d, Mapping) or set(d) != {"low", "high"}:
+            raise ConfigError("feature_range", "expected an object with exactly the keys low and high")
+        try:
+            return cls(np.array(d["low"], dtype=np.float64), np.array(d["high"], dtype=np.float64))
+        except (TypeError, ValueError):
+            raise ConfigError("feature_range", "low and high must be lists of numbers") from None
+
+
+def soft_limit(features: np.ndarray, bounds: FeatureRange, *, margin: float = LIMIT_MARGIN) -> np.ndarray:
+    """``features`` [shape=(..., F)] kept within ``margin`` of ``bounds``, feature by feature.
+
+    With ``m = margin * (high - low)``: values in ``[low, high]`` are returned as they are;
+    above ``high`` a value ``x`` becomes ``high + m tanh((x - high) / m)``, below ``low`` it
+    becomes ``low - m tanh((low - x) / m)``. The map is increasing, continuous with a
+    continuous slope, and never more than ``m`` beyond the range. A feature that never moved
+    in training (``low == high``) is held at its value.
+    """
+    x = np.asarray(features, dtype=np.float64)
+    if x.shape[-1:] != bounds.low.shape:
+        raise ValueError(f"{x.shape[-1] if x.ndim else 0} features for a range of {bounds.n_features}")
+    if not margin > 0:
+        raise ValueError(f"margin must be > 0, got {margin!r}")
+    lo, hi = bounds.low, bounds.high
+    m = margin * (hi - lo)
+    safe = np.where(m > 0, m, 1.0)
+    out = np.where(x > hi, hi + m * np.tanh((x - hi) / safe), np.where(x < lo, lo - m * np.tanh((lo - x) / safe), x))
+    return np.where(m > 0, out, lo)
+
+
+def limit_arms(arms_deg: np.ndarray, codec, bounds: FeatureRange, *, previous: np.ndarray | None = None,
+               margin: float = LIMIT_MARGIN, frame_by_frame: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Arm channels (T, C) in degrees with their features soft-limited to ``bounds``.
+
+    The frames are encoded with ``codec`` (an :class:`~gesturegen.data.representation.ArmCodec`),
+    continuing from the features ``previous`` (D,) of the frame before (a stream's last push;
+    None: the first frames, which continue from the middle of the range), limited by
+    :func:`soft_limit`, and the frames that changed decoded again, each nearest its own input
+    frame; the other frames are returned as they came.
+
+    ``frame_by_frame``: encode one frame at a time, so that every frame's numbers are the same
+    however the frames are cut into calls (a stream's pushes; numpy's vectorised loops round
+    the last bit by an element's place in the array).
+
+    Returns
+    -------
+    (arms, features) : the limited arm channels (T, C), and the last frame's features (D,)
+    as encoded (before the limit), to pass as ``previous`` with the next frames.
+    """
+    x = np.asarray(arms_deg, dtype=np.float64)
+    if x.shape[0] == 0:
+        return x.copy(), previous
+    # a rotation has two exponential maps near half a turn: the first frames take the one
+    # nearest the middle of the range, as the training motion's were written
+    start = (bounds.low + bounds.high) / 2 if previous is None else previous
+    if frame_by_frame:
+        rows = []
+        for t in range(x.shape[0]):
+            start = codec.align(codec.encode(x[t:t + 1]), start)[0]
+            rows.append(start)
+        f = np.stack(rows)
+    else:
+        f = codec.align(codec.encode(x), start)
+    g = soft_limit(f, bounds, margin=margin)
+    changed = np.flatnonzero(np.any(g != f, axis=1))
+    out = x.copy()
+    if frame_by_frame:
+        for t in changed:
+            out[t] = codec.decode_near(g[t:t + 1], x[t:t + 1])[0]
+    elif changed.size:
+        out[changed] = codec.decode_near(g[changed], x[changed])
+    return out, f[-1]
