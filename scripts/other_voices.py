@@ -243,11 +243,12 @@ def main(argv=None) -> int:
             row = _behaviour(model, m, pros, fps, quiet)
             row["r"] = _r(pros.intensity_db, summed_wrist_speed(_wrists(model, m), fps=fps), fps)
             rows.append(row)
-        lines.append(f"| {take} | the person | {_fmt(real['r'])} | {_fmt(real['pause_ratio'])} | "
+        # three decimals: the bar is within 25 % of the person's ratio, and 0.32 x 1.25 is 0.40
+        lines.append(f"| {take} | the person | {_fmt(real['r'])} | {_fmt(real['pause_ratio'], '.3f')} | "
                      f"{_fmt(100 * real['to_rest'], '.0f')} % of {real['long_pauses']} | "
                      f"{_fmt(100 * real['above_head'], '.1f')} % |")
         lines.append(f"| {take} | generated ({style}) | {' / '.join(_fmt(r['r']) for r in rows)} | "
-                     f"{' / '.join(_fmt(r['pause_ratio']) for r in rows)} | "
+                     f"{' / '.join(_fmt(r['pause_ratio'], '.3f') for r in rows)} | "
                      f"{' / '.join(_fmt(100 * r['to_rest'], '.0f') for r in rows)} % | "
                      f"{_fmt(100 * _mean(rows, 'above_head'), '.1f')} % |")
 

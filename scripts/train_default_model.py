@@ -18,10 +18,10 @@ bottom layer's one-step prediction against repeating the last frame. Both are pr
 stored in the model's ``model.json`` (``training.holdout_quality``,
 ``training.holdout_one_step_mse``) so the shipped numbers travel with the weights.
 
-Between training and the held-out table, each style's emphasis strength is calibrated on the
-training speech (:func:`gesturegen.evaluation.calibration.calibrate_emphasis`, as
-``gesturegen train`` does; ``--no-calibrate``: not; the table goes to
-``training.emphasis_calibration``).
+Between training and the held-out table, each style's pose spread and then its emphasis
+strength are calibrated on the training speech (:func:`gesturegen.evaluation.calibration.calibrate`,
+as ``gesturegen train`` does; ``--no-calibrate``: not; the tables go to
+``training.variance_calibration`` and ``training.emphasis_calibration``).
 
 ``--style-model STYLE`` (repeatable; none by default) also prepares a corpus of that style's
 takes alone, in the same way, trains a model on it, and attaches it
@@ -58,7 +58,7 @@ RESTARTS = 1
 
 def main(argv=None) -> int:
     from gesturegen.data.prepare import prepare, summary_table
-    from gesturegen.evaluation.calibration import calibrate_emphasis, format_calibration
+    from gesturegen.evaluation.calibration import calibrate, format_calibration, format_variance
     from gesturegen.evaluation.quality import format_one_step, format_quality, holdout_quality, one_step_prediction
     from gesturegen.evaluation.restarts import train_restarts
     from gesturegen.models import load_config, train
@@ -81,7 +81,7 @@ def main(argv=None) -> int:
                          f"is kept (default {RESTARTS})")
     ap.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--no-calibrate", action="store_true",
-                    help="leave the emphasis strength at 1 for every style (no calibration on the training speech)")
+                    help="calibrate neither the pose spread nor the emphasis strength on the training speech")
     ap.add_argument("--style-model", dest="style_models", action="append", default=[], metavar="STYLE",
                     help="also train a model of its own for this style on its takes alone, which then "
                          "generates it (repeatable; default none)")
@@ -126,8 +126,10 @@ def main(argv=None) -> int:
         calibration = None
         if not args.no_calibrate:
             t1 = time.perf_counter()
-            model, calibration = calibrate_emphasis(corpus, model)
+            model, reports = calibrate(corpus, model)
+            calibration = reports["emphasis"]
             calibration["seconds"] = time.perf_counter() - t1
+            model.training["variance_calibration"] = variance = reports["variance"]
             model.training["emphasis_calibration"] = calibration
         quality = holdout_quality(corpus, model, seeds=QUALITY_SEEDS)
         one_step = one_step_prediction(corpus, model)
@@ -151,7 +153,9 @@ def main(argv=None) -> int:
               f"{100 * run['speed_std_ratio']:.0f} % of the real motion's, Hellinger {run['hellinger_speed']:.3f}"
               f"{'  <- kept' if run['seed'] == model.training['seed'] else ''}")
     if calibration is not None:
-        print(f"emphasis strength per style, calibrated on the training speech ({calibration['seconds']:.0f} s):")
+        print("pose spread per style (variance compensation), calibrated on the training speech:")
+        print(format_variance(variance))
+        print(f"emphasis strength per style, calibrated on the training speech (both: {calibration['seconds']:.0f} s):")
         print(format_calibration(calibration))
     print(f"one-step prediction MSE (normalised units, order {one_step['order']}):")
     print(format_one_step(one_step))

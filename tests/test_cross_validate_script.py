@@ -43,3 +43,23 @@ def test_style_models_change_only_their_styles_rows(tmp_path, capsys):
         assert mine["Neutral"]["std_pct"] == by_take["Neutral"]["std_pct"]
         assert mine["Speech"]["std_pct"] != by_take["Speech"]["std_pct"]   # its own model made this one
         assert mine["Speech"]["original_r"] == by_take["Speech"]["original_r"]
+
+
+def test_the_variance_and_the_limit_rows(tmp_path, capsys):
+    _write_pair(tmp_path / "data", "067_Speech_2_x_1_0", seed=1)
+    _write_pair(tmp_path / "data", "001_Neutral_0_x_1_0", seed=2)
+    out = tmp_path / "cv.json"
+    assert _script().main(["--data", str(tmp_path / "data"), "--folds", "1", "--fold-s", "2", "--holdout-s", "2",
+                           "--fps", "15", "--gen-seeds", "1", "--whole-takes", "--calibrate-emphasis",
+                           "--emphasis-scales", "1.0", "--without-limit", "--variance-gains", "1.1",
+                           "--json", str(out), *SETS]) == 0
+    capsys.readouterr()
+    res = json.loads(out.read_text())
+    assert [r["model"] for r in res["rows"]] == ["shared", "calibrated", "shared, no limit", "calibrated, no limit",
+                                                 "variance <= 1.1, calibrated"]
+    rows = {r["model"]: r for r in res["rows"]}
+    gains = [g for st in rows["variance <= 1.1, calibrated"]["variance"]["styles"].values() for g in st["gain"]]
+    assert gains and max(gains) <= 1.1 + 1e-12 and min(gains) >= 1 / 1.1 - 1e-12
+    # the limit keeps the tiny model's arms near the training range; without it they go further
+    assert rows["shared"]["max_excess_pct"] <= 5.0 + 1e-6
+    assert rows["shared, no limit"]["max_excess_pct"] >= rows["shared"]["max_excess_pct"]

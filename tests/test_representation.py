@@ -157,3 +157,28 @@ def test_decoding_a_few_frames_equals_the_vectorised_decode(rng):
     got = codec.decode(bad, reference_deg=ref)
     np.testing.assert_array_equal(got[0], codec.decode(f[:1], reference_deg=ref)[0])
     assert np.isnan(got[1, :3]).all()
+
+
+def test_encoding_one_frame_at_a_time_follows_the_vectorised_encode(rng):
+    """A stream's range limit encodes frame by frame in plain floats: up to rounding the same
+    features as encoding the whole motion and aligning it, through half a turn as well, and
+    each decoded back near its own frame."""
+    sk, cols = _skeleton(("ZYX", "XZY", "YXZ"))
+    codec = ArmCodec("expmap", sk, cols)
+    f = np.cumsum(rng.normal(0.0, 0.4, (60, cols.size)), axis=0)   # wanders past 180 degrees ...
+    f = f * np.minimum(1.0, 5.5 / np.repeat(np.linalg.norm(f.reshape(60, -1, 3), axis=2), 3, axis=1))   # ... not 360
+    assert (np.linalg.norm(f.reshape(60, -1, 3), axis=2) > np.pi).any()
+    arms = codec.decode(f)
+    start = f[0] + rng.normal(0.0, 0.05, cols.size)
+    whole = codec.align(codec.encode(arms), start)
+    prev, rows = start.tolist(), []
+    for row in arms:
+        prev = codec.encode_one(row.tolist(), prev)
+        rows.append(prev)
+    np.testing.assert_allclose(np.array(rows), whole, atol=1e-9)
+    np.testing.assert_allclose(np.array(rows), f, atol=1e-9)           # the forms past half a turn, kept
+    near = np.array([codec.decode_near_one(r, a.tolist()) for r, a in zip(rows, arms)])
+    np.testing.assert_allclose(near, arms, atol=1e-7)
+    np.testing.assert_array_equal(codec.decode_near(np.array(rows), arms), near)
+    euler = ArmCodec("euler", sk, cols)
+    assert euler.encode_one(arms[0].tolist()) == arms[0].tolist()

@@ -8,7 +8,9 @@ from _models_synthetic import TINY, sinusoid_corpus, tiny_config
 
 from gesturegen.cli import main
 from gesturegen.cli.train import checkpoint_path
+from gesturegen.data.corpus import Corpus
 from gesturegen.errors import ConfigError, ModelError
+from gesturegen.evaluation.calibration import MAX_VARIANCE_GAIN
 from gesturegen.models import CRBMConfig, GestureModel, TrainConfig, load_config, parse_overrides, train
 
 SETS = [f"{k}={v}" for k, v in TINY.items()] + ["crbm.epochs=4", "fcrbm.epochs=3"]
@@ -249,7 +251,14 @@ def test_cli_calibrates_each_styles_emphasis_on_the_training_speech(tmp_path, ca
     (style,) = model.styles
     chosen = report["styles"][style]["chosen"]
     assert model.emphasis_scale == {style: chosen} and chosen in report["scales"]
-    assert f"emphasis strength calibrated on the training speech: {style} x{chosen:g}" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert f"emphasis strength calibrated on the training speech: {style} x{chosen:g}" in printed
+    # the pose spread first: gains within the bound, kept with the model and printed
+    gains = model.training["variance_calibration"]["styles"][style]["gain"]
+    np.testing.assert_array_equal(model.variance_scaling[style].gain, gains)
+    assert 1 / MAX_VARIANCE_GAIN - 1e-12 <= min(gains) and max(gains) <= MAX_VARIANCE_GAIN + 1e-12
+    assert f"pose spread calibrated on the training speech: {style} x{min(gains):.2f}-" in printed
+    np.testing.assert_array_equal(model.feature_range.low, Corpus.load(tmp_path / "corpus").feature_range()[0])
     (tmp_path / "data" / "take1.wav").unlink()                     # the speech gone: an error before training
     again = tmp_path / "again"
     assert main(["train", str(tmp_path / "corpus"), "-o", str(again), "--quiet"] + _args(*SETS)) == 2
@@ -257,4 +266,4 @@ def test_cli_calibrates_each_styles_emphasis_on_the_training_speech(tmp_path, ca
     assert len(err) == 1 and "take1.wav" in err[0] and "--no-calibrate" in err[0] and not again.exists()
     assert main(["train", str(tmp_path / "corpus"), "-o", str(again), "--quiet", "--no-calibrate"]
                 + _args(*SETS)) == 0
-    assert GestureModel.load(again).emphasis_scale == {}
+    assert GestureModel.load(again).emphasis_scale == {} and GestureModel.load(again).variance_scaling == {}

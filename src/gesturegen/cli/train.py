@@ -31,8 +31,9 @@ def register(sub) -> None:
                         "prepared from them); it generates that style, the model trained here the "
                         "others (repeatable, one per style)")
     p.add_argument("--no-calibrate", action="store_true",
-                   help="leave every style's emphasis strength at 1 instead of calibrating it on the "
-                        "training speech (gesturegen.evaluation.calibration)")
+                   help="calibrate neither the spread of each style's poses nor its emphasis strength on the "
+                        "training speech (gesturegen.evaluation.calibration): the model's poses as they "
+                        "come, every emphasis strength 1")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in MODEL.ckpt")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -71,10 +72,17 @@ def run(args) -> int:
     for sub in style_models:
         model = model.with_style_model(sub)
     if not args.no_calibrate:
-        from ..evaluation.calibration import calibrate_emphasis
+        import numpy as np
 
-        model, report = calibrate_emphasis(corpus, model)
-        model.training["emphasis_calibration"] = report
+        from ..evaluation.calibration import calibrate
+
+        model, reports = calibrate(corpus, model)
+        model.training["variance_calibration"] = reports["variance"]
+        model.training["emphasis_calibration"] = report = reports["emphasis"]
+        spread = ", ".join(f"{st} x{min(got['gain']):.2f}-{max(got['gain']):.2f} (median "
+                           f"{float(np.median(got['gain'])):.2f})" for st, got in reports["variance"]["styles"].items())
+        if spread:
+            print(f"pose spread calibrated on the training speech: {spread}")
         chosen = ", ".join(f"{st} x{got['chosen']:g}" for st, got in report["styles"].items())
         if chosen:
             print(f"emphasis strength calibrated on the training speech: {chosen}")
@@ -116,5 +124,5 @@ def _check_speech(corpus) -> None:
     for r in corpus.recordings:
         if r.stem in paired and (r.audio_path is None or not Path(r.audio_path).is_file()):
             raise GestureGenError(r.audio_path or r.stem, "the corpus's training speech is needed to calibrate "
-                                                          "the emphasis strength and is not there; put it back, "
-                                                          "or train with --no-calibrate")
+                                                          "the pose spread and emphasis strength and is not "
+                                                          "there; put it back, or train with --no-calibrate")

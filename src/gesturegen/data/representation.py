@@ -20,6 +20,7 @@ the rotations are.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,6 +28,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..motion.rotations import (
     euler_axes,
+    euler_to_exp_map_one,
     euler_to_quaternion,
     exp_map_to_euler,
     exp_map_to_euler_one,
@@ -165,6 +167,8 @@ class ArmCodec:
         # the same per joint in plain ints, for decoding a few frames in Python floats
         object.__setattr__(self, "_joint_axes", [(tuple(int(i) for i in idx), euler_axes(order))
                                                  for idx, order in self._joint_groups])
+        object.__setattr__(self, "_joint_orders", [(tuple(int(i) for i in idx), order)
+                                                   for idx, order in self._joint_groups])
 
     def _groups(self) -> list[tuple[np.ndarray, str]]:
         return self._joint_groups
@@ -268,6 +272,41 @@ class ArmCodec:
         for order, cols, _ in self._by_order:                 # cols: (k, 3) channel positions per joint
             e = exp_map_to_euler(f[:, cols], order)            # (T, k, 3)
             out[:, cols] = nearest_euler(e, near[:, cols])
+        return out
+
+    def encode_one(self, arm_deg: list[float], previous: list[float] | None = None) -> list[float]:
+        """:meth:`encode` of one frame (C,) in Python floats (a stream's frame: a few
+        microseconds where numpy's cost per call would be tens), each joint's exponential map
+        by :func:`~gesturegen.motion.rotations.euler_to_exp_map_one`, near half a turn the one
+        of its two forms nearest ``previous`` (D,). Equal to :meth:`encode` up to rounding, and
+        the same numbers for the same frame whatever came with it."""
+        x = [float(v) for v in arm_deg]
+        if self.representation == "euler":
+            return x
+        out = list(x)
+        for (i, j, k), order in self._joint_orders:
+            r0, r1, r2 = euler_to_exp_map_one(x[i], x[j], x[k], order)
+            if previous is not None:
+                angle = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+                if angle > 0:            # the other form, r - 2π r / |r|, as continuous_exp_map
+                    f = 1.0 - 2.0 * math.pi / angle
+                    a0, a1, a2 = r0 * f, r1 * f, r2 * f
+                    p0, p1, p2 = previous[i], previous[j], previous[k]
+                    if ((a0 - p0) ** 2 + (a1 - p1) ** 2 + (a2 - p2) ** 2
+                            < (r0 - p0) ** 2 + (r1 - p1) ** 2 + (r2 - p2) ** 2):
+                        r0, r1, r2 = a0, a1, a2
+            out[i], out[j], out[k] = r0, r1, r2
+        return out
+
+    def decode_near_one(self, features: list[float], near_deg: list[float]) -> list[float]:
+        """:meth:`decode_near` of one frame in Python floats (bit for bit: the same operations)."""
+        f = [float(v) for v in features]
+        if self.representation == "euler":
+            return f
+        out = list(f)
+        for (i, j, k), axes in self._joint_axes:
+            e = exp_map_to_euler_one(f[i], f[j], f[k], axes)
+            out[i], out[j], out[k] = nearest_euler_one(e, (near_deg[i], near_deg[j], near_deg[k]))
         return out
 
     def _decode_few(self, f: np.ndarray, reference_deg: np.ndarray | None) -> np.ndarray:

@@ -35,8 +35,8 @@ from . import metrics as M
 from .heldout import audio_span
 from .quality import training_check, training_reference
 
-__all__ = ["EMPHASIS_SCALES", "CALIBRATION_SEEDS", "MAX_EXCESS_PCT", "MAX_VARIANCE_GAIN", "calibrate_emphasis",
-           "calibrate_variance", "format_calibration", "format_variance"]
+__all__ = ["EMPHASIS_SCALES", "CALIBRATION_SEEDS", "MAX_EXCESS_PCT", "MAX_VARIANCE_GAIN", "calibrate",
+           "calibrate_emphasis", "calibrate_variance", "format_calibration", "format_variance"]
 
 # The scales tried, from a little softer than the emphasis stage's own gains to 30 % stronger.
 # Chosen on validation folds (docs/model-selection.md, "Emphasis strength per style"): up to
@@ -51,7 +51,9 @@ MAX_EXCESS_PCT = None
 
 
 # The largest factor by which the variance compensation widens (or narrows) a feature's spread.
-MAX_VARIANCE_GAIN = 1.5
+# Chosen on validation folds (docs/model-selection.md, "Pose spread per style"): up to 1.25 the
+# speed histograms of both styles came nearer the person's; up to 1.5 one style's moved away.
+MAX_VARIANCE_GAIN = 1.25
 
 
 def _in_style_model(model, style: str, change):
@@ -112,6 +114,16 @@ def calibrate_variance(corpus, model, *, seeds=CALIBRATION_SEEDS, max_gain: floa
                                    "gain": [float(v) for v in gain], "frames": int(made.shape[0])}
         out = _in_style_model(out, style, lambda m, sc=scaling, st=style: m.with_variance_scaling({st: sc}))
     return out, report
+
+
+def calibrate(corpus, model, *, seeds=CALIBRATION_SEEDS, gibbs_steps: int = GIBBS_STEPS):
+    """What ``gesturegen train`` calibrates after training, in order: each style's pose spread
+    (:func:`calibrate_variance`), then, on the widened model, its emphasis strength
+    (:func:`calibrate_emphasis`). Returns the model and ``{"variance": ..., "emphasis": ...}``,
+    the two reports."""
+    model, variance = calibrate_variance(corpus, model, seeds=seeds, gibbs_steps=gibbs_steps)
+    model, emphasis = calibrate_emphasis(corpus, model, seeds=seeds, gibbs_steps=gibbs_steps)
+    return model, {"variance": variance, "emphasis": emphasis}
 
 
 def format_variance(report: dict) -> str:

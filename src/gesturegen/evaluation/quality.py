@@ -131,7 +131,7 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_
             n = min(gen.n_frames, st["n_frames"])
             pos = M.wrist_positions(gen, corpus.wrist_joints)[:n]
             rows.append(dict(measure(pos, k, n), **above_head(pos)))
-            arms = space.codec.encode(gen.values[:n][:, cols])
+            arms = range_features(space.codec, gen.values[:n][:, cols], bounds)
             arms_all.append(arms)
             acc = float(wrist_acceleration(pos, fps=fps).max())
             acc_max = max(acc_max, acc)
@@ -182,6 +182,15 @@ def training_range(corpus) -> tuple[np.ndarray, np.ndarray]:
     """The lowest and highest value of every arm feature over the corpus's training segments
     (:meth:`~gesturegen.data.corpus.Corpus.feature_range`)."""
     return corpus.feature_range()
+
+
+def range_features(codec, arm_deg: np.ndarray, bounds: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """Arm channels (T, C) as the features the training range is measured in: encoded with
+    ``codec`` and, where a rotation has two exponential maps (near half a turn), the one
+    continuing from the middle of the range, as the generation's range limit reads them
+    (:func:`gesturegen.models.ranges.limit_arms`)."""
+    lo, hi = bounds
+    return codec.align(codec.encode(arm_deg), (np.asarray(lo) + np.asarray(hi)) / 2)
 
 
 def range_excess(features: np.ndarray, bounds: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
@@ -244,7 +253,7 @@ def training_check(corpus, model, *, seed: int = 0, gibbs_steps: int = GIBBS_STE
         n = min(gen.n_frames, pos.shape[0])
         real.append(M.wrist_speed(pos[:n], fps=fps))
         made.append(M.wrist_speed(M.wrist_positions(gen, corpus.wrist_joints)[:n], fps=fps))
-        arms = corpus.arm_space.codec.encode(gen.values[:n][:, cols])
+        arms = range_features(corpus.arm_space.codec, gen.values[:n][:, cols], ref["range"])
         excess = max(excess, float(range_excess(arms, ref["range"]).max()))
     real, made = np.concatenate(real), np.concatenate(made)
     edges = ref["edges"]

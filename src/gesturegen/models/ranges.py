@@ -11,6 +11,7 @@ more than ``margin`` of the range beyond it (docs/design "Range limit").
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -92,9 +93,10 @@ def limit_arms(arms_deg: np.ndarray, codec, bounds: FeatureRange, *, previous: n
     :func:`soft_limit`, and the frames that changed decoded again, each nearest its own input
     frame; the other frames are returned as they came.
 
-    ``frame_by_frame``: encode one frame at a time, so that every frame's numbers are the same
-    however the frames are cut into calls (a stream's pushes; numpy's vectorised loops round
-    the last bit by an element's place in the array).
+    ``frame_by_frame``: one frame at a time in Python floats, so that every frame's numbers are
+    the same however the frames are cut into calls (a stream's pushes; numpy's vectorised loops
+    round the last bit by an element's place in the array), equal to the whole-array path up
+    to rounding.
 
     Returns
     -------
@@ -108,19 +110,33 @@ def limit_arms(arms_deg: np.ndarray, codec, bounds: FeatureRange, *, previous: n
     # nearest the middle of the range, as the training motion's were written
     start = (bounds.low + bounds.high) / 2 if previous is None else previous
     if frame_by_frame:
-        rows = []
-        for t in range(x.shape[0]):
-            start = codec.align(codec.encode(x[t:t + 1]), start)[0]
-            rows.append(start)
-        f = np.stack(rows)
-    else:
-        f = codec.align(codec.encode(x), start)
+        return _limit_frames(x, codec, bounds, start, margin)
+    f = codec.align(codec.encode(x), start)
     g = soft_limit(f, bounds, margin=margin)
     changed = np.flatnonzero(np.any(g != f, axis=1))
     out = x.copy()
-    if frame_by_frame:
-        for t in changed:
-            out[t] = codec.decode_near(g[t:t + 1], x[t:t + 1])[0]
-    elif changed.size:
+    if changed.size:
         out[changed] = codec.decode_near(g[changed], x[changed])
     return out, f[-1]
+
+
+def _limit_frames(x: np.ndarray, codec, bounds: FeatureRange, start: np.ndarray,
+                  margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`limit_arms` frame by frame in Python floats (a stream's push: a few frames, where
+    numpy's cost per call outweighs the arithmetic), the same formula as :func:`soft_limit`."""
+    lo, hi = bounds.low.tolist(), bounds.high.tolist()
+    m = [margin * (b - a) for a, b in zip(lo, hi)]
+    prev = np.asarray(start, dtype=np.float64).tolist()
+    rows = x.tolist()
+    for t, row in enumerate(rows):
+        f = codec.encode_one(row, prev)
+        prev = f
+        g = list(f)
+        for d, v in enumerate(f):
+            if v > hi[d]:
+                g[d] = hi[d] + m[d] * math.tanh((v - hi[d]) / m[d]) if m[d] > 0 else lo[d]
+            elif v < lo[d]:
+                g[d] = lo[d] - m[d] * math.tanh((lo[d] - v) / m[d]) if m[d] > 0 else lo[d]
+        if g != f:
+            rows[t] = codec.decode_near_one(g, row)
+    return np.array(rows, dtype=np.float64).reshape(x.shape), np.array(prev)

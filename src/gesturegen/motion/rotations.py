@@ -397,6 +397,33 @@ def exp_map_to_euler_one(r0: float, r1: float, r2: float, axes: tuple) -> tuple[
     return math.degrees(t0), math.degrees(t1), math.degrees(t2)
 
 
+def euler_to_exp_map_one(e0: float, e1: float, e2: float, order: str) -> tuple[float, float, float]:
+    """:func:`euler_to_exp_map` of one triple (degrees, BVH order) in Python floats, through the
+    product of the three axis quaternions (``R = R_o0 R_o1 R_o2``), not the matrix: the same
+    rotation, equal up to rounding (not bit for bit)."""
+    w, x, y, z = 1.0, 0.0, 0.0, 0.0
+    for axis, angle in ((order[0], e0), (order[1], e1), (order[2], e2)):
+        h = angle * _HALF_DEGREE_RAD
+        c, sn = math.cos(h), math.sin(h)
+        if axis == "X":                  # q * (c, sn, 0, 0)
+            w, x, y, z = w * c - x * sn, w * sn + x * c, y * c + z * sn, z * c - y * sn
+        elif axis == "Y":                # q * (c, 0, sn, 0)
+            w, x, y, z = w * c - y * sn, x * c - z * sn, w * sn + y * c, z * c + x * sn
+        else:                            # q * (c, 0, 0, sn)
+            w, x, y, z = w * c - z * sn, x * c + y * sn, y * c - x * sn, w * sn + z * c
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
+    if w < 0:
+        norm = -norm
+    w, x, y, z = w / norm, x / norm, y / norm, z / norm
+    sin_half = math.sqrt(x * x + y * y + z * z)
+    angle = 2.0 * math.atan2(sin_half, w)
+    scale = 2.0 + angle * angle / 12.0 if angle < _SMALL_ANGLE_RAD else angle / sin_half
+    return x * scale, y * scale, z * scale
+
+
+_HALF_DEGREE_RAD = math.pi / 360.0
+
+
 def nearest_euler_one(e: tuple[float, float, float], ref: tuple[float, float, float]
                       ) -> tuple[float, float, float]:
     """:func:`nearest_euler` of one triple against one reference triple."""
