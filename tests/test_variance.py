@@ -144,7 +144,9 @@ def test_the_scaling_is_kept_in_the_model_folder(model, wav, tmp_path, capsys):
     np.testing.assert_array_equal(generate(back, wav, seed=1).values, generate(scaled, wav, seed=1).values)
     assert back.describe()["variance_gain"]["Neutral"]["max"] == pytest.approx(1.4)
     assert main(["info", str(tmp_path / "m")]) == 0
-    assert "variance    Neutral x0.80-1.40 (median 1.10)" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "variance    Neutral x0.80-1.40 (median 1.10)" in printed
+    assert "range       kept: no arm feature goes more than 5 % of its training range beyond it" in printed
     # a model written before the scaling existed (format 3, no entry) loads without one
     meta["format_version"] = 3
     del meta["variance_scaling"]

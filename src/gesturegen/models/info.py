@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 
 from .model import GestureModel
+from .ranges import LIMIT_MARGIN
 
 
 def model_info(path: str | os.PathLike) -> dict:
@@ -38,6 +39,9 @@ def format_model_info(info: dict) -> str:
         lines.append("variance    " + ", ".join(f"{st} x{g['min']:.2f}-{g['max']:.2f} (median {g['median']:.2f})"
                                                for st, g in info["variance_gain"].items())
                      + " (spread of the poses per style, calibrated on the training speech)")
+    if info.get("range_limit"):
+        lines.append(f"range       kept: no arm feature goes more than {100 * LIMIT_MARGIN:g} % of its training range "
+                     "beyond it")
     if info.get("train_seconds") is not None:
         lines.append(f"training    {info['train_seconds']:.1f} s of motion"
                      + (f", {info['training_seconds']:.0f} s to train" if info.get("training_seconds") else "")

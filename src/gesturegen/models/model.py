@@ -389,6 +389,7 @@ class GestureModel(ArmSpaceFields):
                                                            self.corpus_summary.get("recordings", [])]),
                 "training_seconds": self.training.get("seconds"), "training_seed": self.training.get("seed"),
                 "emphasis_scale": dict(sorted(self.emphasis_scale.items())),
+                "range_limit": self.feature_range is not None,
                 "variance_gain": {st: {"min": float(v.gain.min()), "median": float(np.median(v.gain)),
                                        "max": float(v.gain.max())}
                                   for st, v in sorted(self.variance_scaling.items())},
