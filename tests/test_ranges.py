@@ -47,7 +47,8 @@ def test_the_limit_passes_the_range_and_compresses_beyond_it():
 
 
 @pytest.mark.parametrize("low, high, match", [
-    ([0.0, 1.0], [1.0, 0.0], "low <= high"), ([0.0], [np.inf], "finite"), ([0.0, 0.0], [1.0], "two equal")])
+    ([0.0, 1.0], [1.0, 0.0], "low must be <= its high"), ([0.0], [np.inf], "finite"),
+    ([0.0, 0.0], [1.0], "equal, non-empty vectors")])
 def test_a_bad_range_is_refused(low, high, match):
     with pytest.raises(ConfigError, match=match):
         FeatureRange(np.array(low), np.array(high))

@@ -71,9 +71,9 @@ def test_the_scaling_is_an_affine_map_about_its_centre():
 
 
 @pytest.mark.parametrize("centre, gain, match", [
-    ([0.0, 0.0], [1.0, 0.0], "gain a finite number > 0"),
+    ([0.0, 0.0], [1.0, 0.0], "every gain must be a number > 0"),
     ([0.0, np.nan], [1.0, 1.0], "must be finite"),
-    ([0.0, 0.0], [1.0], "two equal"),
+    ([0.0, 0.0], [1.0], "equal, non-empty vectors"),
     ([], [], "non-empty"),
 ])
 def test_a_bad_scaling_is_refused(centre, gain, match):

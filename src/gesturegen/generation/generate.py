@@ -246,8 +246,9 @@ class Pauses:
     """What generation does after the model: the style's global-variance compensation of the
     model's output (``variance``: :class:`~gesturegen.models.variance.VarianceScaling`, or None
     for none); with the speech's level (:mod:`.pauses`, :mod:`.emphasis`): ``retime``,
-    ``emphasis`` and ``rest`` on or off, and their settings; and last the soft limit to the
-    training range (``limit``: :class:`~gesturegen.models.ranges.FeatureRange`, or None)."""
+    ``emphasis`` and ``rest`` on or off, and their settings; and, after the emphasis and before
+    the rest, the soft limit to the training range (``limit``:
+    :class:`~gesturegen.models.ranges.FeatureRange`, or None)."""
 
     retime: bool = True
     rest: bool = True
@@ -427,8 +428,9 @@ def generate(model, audio, *, sr: int | None = None, seed=None, correlation="sam
         (global-variance compensation, :mod:`gesturegen.models.variance`), where the model
         keeps one for the style (``model.variance_scaling``).
     limit : bool
-        Keep every arm feature inside the range of the training motion, softly
-        (:mod:`gesturegen.models.ranges`), where the model keeps that range.
+        Keep every arm feature within 5 % of the range of the training motion beyond it,
+        compressing smoothly what lies beyond (:mod:`gesturegen.models.ranges`), where the
+        model keeps that range.
     fps : float, optional
         Output frame rate; default ``model.output_fps`` (the frame rate of the motion the
         model learned from: a model trained at 15 fps from 30 fps capture gives 30 fps,

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
+from .vectors import feature_vectors, vectors_from_dict, vectors_to_dict
 
 __all__ = ["FeatureRange", "soft_limit", "limit_arms", "LIMIT_MARGIN"]
 
@@ -33,33 +34,23 @@ class FeatureRange:
     high: np.ndarray
 
     def __post_init__(self):
-        lo = np.asarray(self.low, dtype=np.float64)
-        hi = np.asarray(self.high, dtype=np.float64)
-        if lo.ndim != 1 or hi.shape != lo.shape or lo.size == 0:
-            raise ConfigError("feature_range", f"low and high must be two equal, non-empty vectors, got shapes "
-                                               f"{lo.shape} and {hi.shape}")
-        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(hi >= lo)):
-            raise ConfigError("feature_range", "low and high must be finite, with low <= high")
-        lo.flags.writeable = hi.flags.writeable = False
-        object.__setattr__(self, "low", lo)
-        object.__setattr__(self, "high", hi)
+        v = feature_vectors("feature_range", low=self.low, high=self.high)
+        if not np.all(v["high"] >= v["low"]):
+            raise ConfigError("feature_range", "every low must be <= its high")
+        object.__setattr__(self, "low", v["low"])
+        object.__setattr__(self, "high", v["high"])
 
     @property
     def n_features(self) -> int:
         return int(self.low.size)
 
     def to_dict(self) -> dict:
-        return {"low": [float(v) for v in self.low], "high": [float(v) for v in self.high]}
+        return vectors_to_dict(low=self.low, high=self.high)
 
     @classmethod
     def from_dict(cls, d: Mapping) -> FeatureRange:
         """From :meth:`to_dict`; ConfigError when it is not one."""
-        if not isinstance(d, Mapping) or set(d) != {"low", "high"}:
-            raise ConfigError("feature_range", "expected an object with exactly the keys low and high")
-        try:
-            return cls(np.array(d["low"], dtype=np.float64), np.array(d["high"], dtype=np.float64))
-        except (TypeError, ValueError):
-            raise ConfigError("feature_range", "low and high must be lists of numbers") from None
+        return cls(**vectors_from_dict("feature_range", d, ("low", "high")))
 
 
 def soft_limit(features: np.ndarray, bounds: FeatureRange, *, margin: float = LIMIT_MARGIN) -> np.ndarray:

@@ -2,8 +2,8 @@
 
 A model trained to predict the next frame regresses towards the mean: its poses spread less
 than the poses it learned from (the shipped model's Speech style, on its own training speech,
-has 0.5-0.8 of the person's standard deviation in most arm features, and no hand above the
-head where the person has one in 8.6 % of the frames). Statistical speech synthesis knows the
+has 0.50-0.77 of the person's standard deviation in its arm features, and a hand above the
+head in at most 0.3 % of the frames where the person has one in 8.6 %). Statistical speech synthesis knows the
 same over-smoothing and restores the global variance of each generated parameter (Toda &
 Tokuda 2007; the variance-scaling form in Silén et al. 2012). Here the form is fixed per
 style, so that a stream applies it frame by frame exactly as offline generation does:
@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
+from .vectors import feature_vectors, vectors_from_dict, vectors_to_dict
 
 __all__ = ["VarianceScaling"]
 
@@ -45,16 +46,11 @@ class VarianceScaling:
     gain: np.ndarray
 
     def __post_init__(self):
-        c = np.asarray(self.centre, dtype=np.float64)
-        g = np.asarray(self.gain, dtype=np.float64)
-        if c.ndim != 1 or g.shape != c.shape or c.size == 0:
-            raise ConfigError("variance", f"centre and gain must be two equal, non-empty vectors, got shapes "
-                                          f"{c.shape} and {g.shape}")
-        if not (np.all(np.isfinite(c)) and np.all(np.isfinite(g)) and np.all(g > 0)):
-            raise ConfigError("variance", "centre must be finite and every gain a finite number > 0")
-        c.flags.writeable = g.flags.writeable = False
-        object.__setattr__(self, "centre", c)
-        object.__setattr__(self, "gain", g)
+        v = feature_vectors("variance", centre=self.centre, gain=self.gain)
+        if not np.all(v["gain"] > 0):
+            raise ConfigError("variance", "every gain must be a number > 0")
+        object.__setattr__(self, "centre", v["centre"])
+        object.__setattr__(self, "gain", v["gain"])
 
     @property
     def n_features(self) -> int:
@@ -68,16 +64,9 @@ class VarianceScaling:
         return self.centre + self.gain * (z - self.centre)
 
     def to_dict(self) -> dict:
-        return {"centre": [float(v) for v in self.centre], "gain": [float(v) for v in self.gain]}
+        return vectors_to_dict(centre=self.centre, gain=self.gain)
 
     @classmethod
     def from_dict(cls, d: Mapping) -> VarianceScaling:
         """From :meth:`to_dict`; ConfigError when it is not one."""
-        if not isinstance(d, Mapping) or set(d) != {"centre", "gain"}:
-            raise ConfigError("variance", "expected an object with exactly the keys centre and gain")
-        try:
-            centre = np.array(d["centre"], dtype=np.float64)
-            gain = np.array(d["gain"], dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ConfigError("variance", "centre and gain must be lists of numbers") from None
-        return cls(centre, gain)
+        return cls(**vectors_from_dict("variance", d, ("centre", "gain")))
