@@ -67,36 +67,31 @@ def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, st
     seconds = time.perf_counter() - t0
     o = one_step_prediction(corpus, model)
     out = [_rows(fold, train_seed, "shared", holdout_quality(corpus, model, seeds=range(gen_seeds)), o, seconds)]
-    if calibrate:
+
+    def calibrated_row(base, name: str, gain: float | None = None) -> dict:
+        """``base`` with its emphasis calibrated on the fold's training speech (with ``gain``,
+        its pose spread up to that gain first), measured."""
         t0 = time.perf_counter()
-        calibrated, report = calibrate_emphasis(corpus, model, **(calibrate_kw or {}))
+        widened, variance_report = (base, None) if gain is None else calibrate_variance(corpus, base, max_gain=gain)
+        calibrated, report = calibrate_emphasis(corpus, widened, **(calibrate_kw or {}))
         took = time.perf_counter() - t0
-        q = holdout_quality(corpus, calibrated, seeds=range(gen_seeds))
-        out.append(_rows(fold, train_seed, "calibrated", q, o, seconds + took))
-        out[-1]["emphasis_scale"] = dict(calibrated.emphasis_scale)
-        out[-1]["calibration"] = report
+        row = _rows(fold, train_seed, name, holdout_quality(corpus, calibrated, seeds=range(gen_seeds)), o,
+                    seconds + took)
+        row.update(emphasis_scale=dict(calibrated.emphasis_scale), calibration=report)
+        if variance_report is not None:
+            row["variance"] = variance_report
+        return row
+
+    if calibrate:
+        out.append(calibrated_row(model, "calibrated"))
     if unlimited:
         free = model.with_feature_range(None)
         out.append(_rows(fold, train_seed, "shared, no limit", holdout_quality(corpus, free, seeds=range(gen_seeds)),
                          o, seconds))
         if calibrate:
-            t0 = time.perf_counter()
-            calibrated, report = calibrate_emphasis(corpus, free, **(calibrate_kw or {}))
-            took = time.perf_counter() - t0
-            q = holdout_quality(corpus, calibrated, seeds=range(gen_seeds))
-            out.append(_rows(fold, train_seed, "calibrated, no limit", q, o, seconds + took))
-            out[-1]["emphasis_scale"] = dict(calibrated.emphasis_scale)
-            out[-1]["calibration"] = report
+            out.append(calibrated_row(free, "calibrated, no limit"))
     for gain in variance_gains:
-        t0 = time.perf_counter()
-        widened, variance_report = calibrate_variance(corpus, model, max_gain=float(gain))
-        calibrated, report = calibrate_emphasis(corpus, widened, **(calibrate_kw or {}))
-        took = time.perf_counter() - t0
-        q = holdout_quality(corpus, calibrated, seeds=range(gen_seeds))
-        out.append(_rows(fold, train_seed, f"variance <= {gain:g}, calibrated", q, o, seconds + took))
-        out[-1]["emphasis_scale"] = dict(calibrated.emphasis_scale)
-        out[-1]["calibration"] = report
-        out[-1]["variance"] = variance_report
+        out.append(calibrated_row(model, f"variance <= {gain:g}, calibrated", float(gain)))
     if style_models:
         combined = model
         for style in style_models:

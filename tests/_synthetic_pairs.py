@@ -106,6 +106,17 @@ def _write_pair(folder, stem, *, seed=0, audio_s=DURATION_S, fps=SRC_FPS, suffix
     return folder / f"{stem}.bvh"
 
 
+SPEECH_TAKE, NEUTRAL_TAKE = "067_Speech_2_x_1_0", "001_Neutral_0_x_1_0"
+
+
+def two_style_pairs(root):
+    """Two synthetic takes named as ZEGGS names them, one per style, in ``root / "speech"``
+    (Speech, seed 1) and ``root / "neutral"`` (Neutral, seed 2); returns ``root``."""
+    _write_pair(root / "speech", SPEECH_TAKE, seed=1)
+    _write_pair(root / "neutral", NEUTRAL_TAKE, seed=2)
+    return root
+
+
 def quiet_build(*args, **kw):
     """``build_corpus`` without progress bars or the warnings about skipped files."""
     import warnings

@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 from _models_synthetic import tiny_config
-from _synthetic_pairs import _write_pair, quiet_build
+from _synthetic_pairs import quiet_build, two_style_pairs
 
 from gesturegen.errors import ConfigError, ModelError
 from gesturegen.evaluation.quality import range_excess
@@ -56,9 +56,7 @@ def test_a_bad_range_is_refused(low, high, match):
 
 @pytest.fixture(scope="module")
 def corpus(tmp_path_factory):
-    root = tmp_path_factory.mktemp("ranges")
-    _write_pair(root / "speech", "067_Speech_2_x_1_0", seed=1)
-    _write_pair(root / "neutral", "001_Neutral_0_x_1_0", seed=2)
+    root = two_style_pairs(tmp_path_factory.mktemp("ranges"))
     return quiet_build([root / "speech", root / "neutral"], holdout_s=2.0)
 
 

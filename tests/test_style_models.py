@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 from _models_synthetic import TINY, tiny_config
-from _synthetic_pairs import _write_pair, quiet_build
+from _synthetic_pairs import SPEECH_TAKE, quiet_build, two_style_pairs
 
 from gesturegen.cli import main
 from gesturegen.errors import ConfigError, ModelError
@@ -17,16 +17,13 @@ from gesturegen.generation.generate import generate_batch
 from gesturegen.models import GestureModel, train
 from gesturegen.motion.bvh import read_bvh
 
-SPEECH, NEUTRAL = "067_Speech_2_x_1_0", "001_Neutral_0_x_1_0"
+SPEECH = SPEECH_TAKE
 SETS = [x for k, v in {**TINY, "crbm.epochs": 3, "fcrbm.epochs": 3}.items() for x in ("--set", f"{k}={v}")]
 
 
 @pytest.fixture(scope="module")
 def data(tmp_path_factory):
-    root = tmp_path_factory.mktemp("styles")
-    _write_pair(root / "speech", SPEECH, seed=1)
-    _write_pair(root / "neutral", NEUTRAL, seed=2)
-    return root
+    return two_style_pairs(tmp_path_factory.mktemp("styles"))
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ import json
 import numpy as np
 import pytest
 from _models_synthetic import tiny_config
-from _synthetic_pairs import _write_pair, quiet_build
+from _synthetic_pairs import SPEECH_TAKE, quiet_build, two_style_pairs
 
 from gesturegen.cli import main
 from gesturegen.errors import ConfigError, ModelError
@@ -20,16 +20,13 @@ from gesturegen.models import GestureModel, train
 from gesturegen.models.variance import VarianceScaling
 from gesturegen.motion.bvh import read_bvh
 
-SPEECH, NEUTRAL = "067_Speech_2_x_1_0", "001_Neutral_0_x_1_0"
+SPEECH = SPEECH_TAKE
 OFF = dict(retime=False, rest=False, emphasis=False, limit=False, smooth=False)     # the model's frames, decoded
 
 
 @pytest.fixture(scope="module")
 def data(tmp_path_factory):
-    root = tmp_path_factory.mktemp("variance")
-    _write_pair(root / "speech", SPEECH, seed=1)
-    _write_pair(root / "neutral", NEUTRAL, seed=2)
-    return root
+    return two_style_pairs(tmp_path_factory.mktemp("variance"))
 
 
 @pytest.fixture(scope="module")
