@@ -38,11 +38,12 @@ from .quality import training_check, training_reference
 __all__ = ["EMPHASIS_SCALES", "CALIBRATION_SEEDS", "MAX_EXCESS_PCT", "MAX_VARIANCE_GAIN", "calibrate",
            "calibrate_emphasis", "calibrate_variance", "format_calibration", "format_variance"]
 
-# The scales tried, from a little softer than the emphasis stage's own gains to 30 % stronger.
-# Chosen on validation folds (docs/model-selection.md, "Emphasis strength per style"): up to
-# 1.6 the styles grew livelier still, but their arm values went 13-15 % beyond the training
-# range on average over the folds, against 5-8 % without calibration and 10-11 % up to 1.3.
-EMPHASIS_SCALES = (0.8, 0.9, 1.0, 1.1, 1.2, 1.3)
+# The scales tried, from a little softer than the emphasis stage's own gains to 60 % stronger.
+# Chosen on validation folds (docs/model-selection.md, "Emphasis strength per style", "Pose
+# spread per style"): the grid first stopped at 1.3 because beyond it the arm values went
+# 13-15 % beyond the training range; with the range limit that cost is bounded, and up to 1.6
+# the Speech style's speed histogram came nearer the person's, the Neutral style's as before.
+EMPHASIS_SCALES = (0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6)
 # Generation seeds per scale (the distance is their mean): one seed's motion varies.
 CALIBRATION_SEEDS = (0, 1, 2)
 # No bound on the training speech's excess over the training range by default: a bound of
