@@ -30,6 +30,7 @@ from ..defaults import GIBBS_STEPS
 from ..generation.generate import at_frame_rate, generator_for
 from ..generation.smoothing import wrist_acceleration
 from ..models.crbm import history_windows
+from ..models.ranges import range_features
 from ..motion.kinematics import joint_positions
 from ..motion.types import Motion
 from . import metrics as M
@@ -131,7 +132,7 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_
             n = min(gen.n_frames, st["n_frames"])
             pos = M.wrist_positions(gen, corpus.wrist_joints)[:n]
             rows.append(dict(measure(pos, k, n), **above_head(pos)))
-            arms = range_features(space.codec, gen.values[:n][:, cols], bounds)
+            arms = range_features(space.codec, gen.values[:n][:, cols], *bounds)     # as the range limit reads them
             arms_all.append(arms)
             acc = float(wrist_acceleration(pos, fps=fps).max())
             acc_max = max(acc_max, acc)
@@ -182,15 +183,6 @@ def training_range(corpus) -> tuple[np.ndarray, np.ndarray]:
     """The lowest and highest value of every arm feature over the corpus's training segments
     (:meth:`~gesturegen.data.corpus.Corpus.feature_range`)."""
     return corpus.feature_range()
-
-
-def range_features(codec, arm_deg: np.ndarray, bounds: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-    """Arm channels (T, C) as the features the training range is measured in: encoded with
-    ``codec`` and, where a rotation has two exponential maps (near half a turn), the one
-    continuing from the middle of the range, as the generation's range limit reads them
-    (:func:`gesturegen.models.ranges.limit_arms`)."""
-    lo, hi = bounds
-    return codec.align(codec.encode(arm_deg), (np.asarray(lo) + np.asarray(hi)) / 2)
 
 
 def range_excess(features: np.ndarray, bounds: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
@@ -253,7 +245,7 @@ def training_check(corpus, model, *, seed: int = 0, gibbs_steps: int = GIBBS_STE
         n = min(gen.n_frames, pos.shape[0])
         real.append(M.wrist_speed(pos[:n], fps=fps))
         made.append(M.wrist_speed(M.wrist_positions(gen, corpus.wrist_joints)[:n], fps=fps))
-        arms = range_features(corpus.arm_space.codec, gen.values[:n][:, cols], ref["range"])
+        arms = range_features(corpus.arm_space.codec, gen.values[:n][:, cols], *ref["range"])
         excess = max(excess, float(range_excess(arms, ref["range"]).max()))
     real, made = np.concatenate(real), np.concatenate(made)
     edges = ref["edges"]

@@ -20,7 +20,7 @@ import numpy as np
 from ..errors import ConfigError
 from .vectors import feature_vectors, vectors_from_dict, vectors_to_dict
 
-__all__ = ["FeatureRange", "soft_limit", "limit_arms", "LIMIT_MARGIN"]
+__all__ = ["FeatureRange", "soft_limit", "limit_arms", "range_features", "LIMIT_MARGIN"]
 
 # How far beyond its training range (a share of the range) the limit lets a feature go, at most.
 LIMIT_MARGIN = 0.05
@@ -74,6 +74,16 @@ def soft_limit(features: np.ndarray, bounds: FeatureRange, *, margin: float = LI
     return np.where(m > 0, out, lo)
 
 
+def range_features(codec, arm_deg: np.ndarray, low: np.ndarray, high: np.ndarray,
+                   previous: np.ndarray | None = None) -> np.ndarray:
+    """Arm channels (T, C) as the features a training range is read in: encoded with ``codec``
+    and, where a rotation has two exponential maps (near half a turn), the one continuing from
+    ``previous`` (D,), or for None from the middle of the range, as the training motion's were
+    written continuing from frame to frame."""
+    start = (np.asarray(low) + np.asarray(high)) / 2 if previous is None else previous
+    return codec.align(codec.encode(arm_deg), start)
+
+
 def limit_arms(arms_deg: np.ndarray, codec, bounds: FeatureRange, *, previous: np.ndarray | None = None,
                margin: float = LIMIT_MARGIN, frame_by_frame: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Arm channels (T, C) in degrees with their features soft-limited to ``bounds``.
@@ -97,12 +107,10 @@ def limit_arms(arms_deg: np.ndarray, codec, bounds: FeatureRange, *, previous: n
     x = np.asarray(arms_deg, dtype=np.float64)
     if x.shape[0] == 0:
         return x.copy(), previous
-    # a rotation has two exponential maps near half a turn: the first frames take the one
-    # nearest the middle of the range, as the training motion's were written
-    start = (bounds.low + bounds.high) / 2 if previous is None else previous
     if frame_by_frame:
+        start = (bounds.low + bounds.high) / 2 if previous is None else previous
         return _limit_frames(x, codec, bounds, start, margin)
-    f = codec.align(codec.encode(x), start)
+    f = range_features(codec, x, bounds.low, bounds.high, previous)
     g = soft_limit(f, bounds, margin=margin)
     changed = np.flatnonzero(np.any(g != f, axis=1))
     out = x.copy()
