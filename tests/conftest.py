@@ -63,3 +63,18 @@ def shipped_model():
         return GestureModel.load(default_model_path())
     except ModelError:
         pytest.skip("the package has no default model")
+
+
+@pytest.fixture(scope="session")
+def two_styles(tmp_path_factory):
+    """Two synthetic takes of two styles (``_synthetic_pairs.two_style_pairs``), their corpus
+    (2 s held out per take) and a tiny model trained on it: ``(root, corpus, model)``, shared by
+    the tests of the stages after the model (read only)."""
+    from _models_synthetic import tiny_config
+    from _synthetic_pairs import quiet_build, two_style_pairs
+
+    from gesturegen.models import train
+
+    root = two_style_pairs(tmp_path_factory.mktemp("two_styles"))
+    corpus = quiet_build([root / "speech", root / "neutral"], holdout_s=2.0)
+    return root, corpus, train(corpus, tiny_config(crbm__epochs=20, fcrbm__epochs=20), seed=0, progress=False)

@@ -7,13 +7,11 @@ import json
 
 import numpy as np
 import pytest
-from _models_synthetic import tiny_config
-from _synthetic_pairs import quiet_build, two_style_pairs
 
 from gesturegen.errors import ConfigError, ModelError
 from gesturegen.evaluation.quality import range_excess
 from gesturegen.generation import generate, stream_motion
-from gesturegen.models import GestureModel, train
+from gesturegen.models import GestureModel
 from gesturegen.models.ranges import LIMIT_MARGIN, FeatureRange, limit_arms, soft_limit
 from gesturegen.models.variance import VarianceScaling
 
@@ -55,14 +53,13 @@ def test_a_bad_range_is_refused(low, high, match):
 
 
 @pytest.fixture(scope="module")
-def corpus(tmp_path_factory):
-    root = two_style_pairs(tmp_path_factory.mktemp("ranges"))
-    return quiet_build([root / "speech", root / "neutral"], holdout_s=2.0)
+def corpus(two_styles):
+    return two_styles[1]
 
 
 @pytest.fixture(scope="module")
-def model(corpus):
-    return train(corpus, tiny_config(crbm__epochs=20, fcrbm__epochs=20), seed=0, progress=False)
+def model(two_styles):
+    return two_styles[2]
 
 
 @pytest.fixture(scope="module")

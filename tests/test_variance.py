@@ -9,7 +9,7 @@ import json
 import numpy as np
 import pytest
 from _models_synthetic import tiny_config
-from _synthetic_pairs import SPEECH_TAKE, quiet_build, two_style_pairs
+from _synthetic_pairs import SPEECH_TAKE
 
 from gesturegen.cli import main
 from gesturegen.errors import ConfigError, ModelError
@@ -20,28 +20,22 @@ from gesturegen.models import GestureModel, train
 from gesturegen.models.variance import VarianceScaling
 from gesturegen.motion.bvh import read_bvh
 
-SPEECH = SPEECH_TAKE
 OFF = dict(retime=False, rest=False, emphasis=False, limit=False, smooth=False)     # the model's frames, decoded
 
 
 @pytest.fixture(scope="module")
-def data(tmp_path_factory):
-    return two_style_pairs(tmp_path_factory.mktemp("variance"))
+def corpus(two_styles):
+    return two_styles[1]
 
 
 @pytest.fixture(scope="module")
-def corpus(data):
-    return quiet_build([data / "speech", data / "neutral"], holdout_s=2.0)
+def model(two_styles):
+    return two_styles[2]
 
 
 @pytest.fixture(scope="module")
-def model(corpus):
-    return train(corpus, tiny_config(crbm__epochs=20, fcrbm__epochs=20), seed=0, progress=False)
-
-
-@pytest.fixture(scope="module")
-def wav(data):
-    return data / "speech" / f"{SPEECH}.wav"
+def wav(two_styles):
+    return two_styles[0] / "speech" / f"{SPEECH_TAKE}.wav"
 
 
 def _scaling(model, gain, seed=0):
