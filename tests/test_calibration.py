@@ -42,3 +42,19 @@ def test_no_scale_beyond_the_range_bound_is_chosen(shipped_model, speech_corpus)
     assert bounded["styles"]["Speech"]["chosen"] == 1.3
     model, none = calibrate_emphasis(speech_corpus, shipped_model, scales=(1.3, 1.6), seeds=(0,), max_excess_pct=0.0)
     assert none["styles"]["Speech"]["chosen"] == 1.0 and model.emphasis_scale["Speech"] == 1.0
+
+
+def test_the_held_out_check_reports_the_hand_height_beside_the_persons(shipped_model, speech_corpus):
+    from gesturegen.data.summary import above_head_share
+    from gesturegen.evaluation.quality import format_quality, holdout_quality
+    from gesturegen.motion.kinematics import joint_positions
+
+    q = holdout_quality(speech_corpus, shipped_model, seeds=(0,))
+    space = speech_corpus.arm_space
+    (seg,) = speech_corpus.holdout_segments()
+    pos = joint_positions(space.skeleton, seg.full_motion, [*space.wrist_joints, "Head"])     # the person's own body
+    person = 100 * above_head_share(pos[:, :2], pos[:, 2])
+    assert q["reference"]["original"]["above_head_pct"] == pytest.approx(person, abs=1e-9)
+    assert person > 20.0                      # the held-out end of 067 is high-handed
+    assert 0.0 <= q["seeds"][0]["above_head_pct"] <= 100.0
+    assert "| hand above head % |" in format_quality(q) and f"| {person:.1f} |" in format_quality(q)

@@ -22,9 +22,11 @@ import numpy as np
 from ..audio.load import load_audio
 from ..audio.prosody import ProsodyConfig, extract_prosody
 from ..data.resample import resample_motion
+from ..data.summary import HEAD_JOINT
 from ..errors import AudioError, BVHError, ConfigError, CorpusError, ModelError
 from ..generation.generate import at_frame_rate, generator_for
 from ..motion.bvh import read_bvh
+from ..motion.kinematics import joint_positions
 from ..motion.types import Motion
 from . import baselines as B
 from . import metrics as M
@@ -203,6 +205,9 @@ def heldout_stretches(corpus, model, *, seed: int, gibbs_steps: int, progress: b
     def wpos(values):
         return M.wrist_positions(Motion(skel, values, 1.0 / fps), wrists)
 
+    def hpos(values):                  # where the skeleton has a head: for the hand height
+        return joint_positions(skel, values, [HEAD_JOINT])[:, 0] if HEAD_JOINT in skel.names else None
+
     arms_on_body = corpus.arm_space.merge
 
     for k, seg in enumerate(corpus.holdout_segments()):
@@ -255,6 +260,7 @@ def heldout_stretches(corpus, model, *, seed: int, gibbs_steps: int, progress: b
                     "generation_style": style, "intensity_db": intensity_db,
                     "noise_floor_db": M.noise_floor_db(intensity_db),
                     "positions": {c: wpos(v) for c, v in values.items()},
+                    "head_positions": {c: hpos(v) for c, v in values.items()},
                     "mismatch_positions": wpos(src), "mismatch_exclude": exclude,
                     "mismatch_source": src_name, "mismatch_whole_start": m0})
     return out, notes

@@ -17,8 +17,8 @@ of the wrist-speed histogram to the original's), plus two checks of "lively but 
   :func:`gesturegen.generation.smoothing.wrist_acceleration`); the bar: at most 1;
 
 and where the hands are: ``above_head_pct``, the share of frames with a wrist above the head
-(the neutral body's head: only the arms move), beside the person's own on the same stretch
-(for a skeleton with a joint named ``Head``).
+joint of the same body (the person's own; for generated motion, the neutral body's), beside
+the person's on the same stretch (for a skeleton with a joint named ``Head``).
 """
 
 from __future__ import annotations
@@ -71,13 +71,12 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_
     refs = [reference_histograms(st["positions"]["original"], **kw) for st, kw in zip(stretches, kws)]
     holdout = corpus.holdout_segments()
     bounds = training_range(corpus)
-    head = (joint_positions(corpus.skeleton, corpus.arm_space.neutral_pose[None], [HEAD_JOINT])[:, 0]
-            if HEAD_JOINT in corpus.skeleton.names else None)
+    has_head = HEAD_JOINT in corpus.skeleton.names
 
-    def above_head(pos: np.ndarray) -> dict:
+    def above_head(pos: np.ndarray, head: np.ndarray | None) -> dict:
         if head is None:                 # a skeleton without a joint of that name: not measured
             return {}
-        return {"above_head_pct": 100 * above_head_share(pos, np.repeat(head, pos.shape[0], axis=0))}
+        return {"above_head_pct": 100 * above_head_share(pos, head[:pos.shape[0]])}
 
     def range_check(features: np.ndarray) -> dict:
         excess = range_excess(features, bounds)
@@ -99,7 +98,8 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_
         rows = []
         for k, st in enumerate(stretches):
             if c in st["positions"]:
-                rows.append(dict(measure(st["positions"][c], k, st["n_frames"]), **above_head(st["positions"][c])))
+                rows.append(dict(measure(st["positions"][c], k, st["n_frames"]),
+                                 **above_head(st["positions"][c], (st.get("head_positions") or {}).get(c))))
                 takes[k]["reference"][c] = dict(rows[-1])
         if rows:
             reference[c] = mean(rows)
@@ -131,7 +131,8 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_
                     gen = at_frame_rate(gen, fps)     # a model of another frame rate, as it writes here
             n = min(gen.n_frames, st["n_frames"])
             pos = M.wrist_positions(gen, corpus.wrist_joints)[:n]
-            rows.append(dict(measure(pos, k, n), **above_head(pos)))
+            head = joint_positions(corpus.skeleton, gen.values[:n], [HEAD_JOINT])[:, 0] if has_head else None
+            rows.append(dict(measure(pos, k, n), **above_head(pos, head)))
             arms = range_features(space.codec, gen.values[:n][:, cols], *bounds)     # as the range limit reads them
             arms_all.append(arms)
             acc = float(wrist_acceleration(pos, fps=fps).max())
@@ -151,16 +152,20 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_
 
 def _quality_rows(reference: dict, seeds: list[dict]) -> list[str]:
     lines = ["| motion | r (best lag) | lag s | wrist-speed std cm/s | Hellinger speed | outside range % "
-             "| max excess % | max accel / threshold |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "| max excess % | max accel / threshold | hand above head % |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+
+    def head(r: dict) -> str:
+        return f"{r['above_head_pct']:.1f}" if "above_head_pct" in r else ""
+
     for c, r in reference.items():
         rng = (f"{r['out_of_range_pct']:.1f} | {r['max_excess_pct']:.1f}" if "max_excess_pct" in r else " | ")
         lines.append(f"| {c} | {r['r']:.3f} | {r['lag_s']:+.2f} | {r['speed_std_cm_s']:.1f} | "
-                     f"{r['hellinger_speed']:.3f} | {rng} | |")
+                     f"{r['hellinger_speed']:.3f} | {rng} | | {head(r)} |")
     for r in seeds:
         lines.append(f"| generated, seed {r['seed']} | {r['r']:.3f} | {r['lag_s']:+.2f} | {r['speed_std_cm_s']:.1f} | "
                      f"{r['hellinger_speed']:.3f} | {r['out_of_range_pct']:.1f} | {r['max_excess_pct']:.1f} | "
-                     f"{r['max_accel_ratio']:.2f} |")
+                     f"{r['max_accel_ratio']:.2f} | {head(r)} |")
     return lines
 
 
