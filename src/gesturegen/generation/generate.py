@@ -453,10 +453,17 @@ def generate(model, audio, *, sr: int | None = None, seed=None, correlation="sam
     fps = check_fps(model, fps)
     pauses = check_pauses(model, retime=retime, rest=rest, emphasis=emphasis, initial_pose=initial_pose,
                           style=style, variance=variance, limit=limit)
+    z, prosody = _model_output(model, audio, sr=sr, seed=seed, correlation=correlation, gibbs_steps=k,
+                               style=style, initial_pose=initial_pose)
+    return _finish(model, z, smooth=smooth, prosody=prosody, pauses=pauses, fps=fps)
+
+
+def _model_output(model, audio, *, sr, seed, correlation, gibbs_steps: int, style: str,
+                  initial_pose=None) -> tuple[np.ndarray, Prosody]:
+    """The chain of :func:`generate`: the model's normalised frames for ``audio``, and its prosody."""
     p = _prepare(model, audio, sr=sr, seed=seed, correlation=correlation,
                  seed_pose=seed_frames(model, initial_pose), style=style)
-    z = model.generate_normalised(p.seed, p.labels, gibbs_steps=k, rng=p.rng)
-    return _finish(model, z, smooth=smooth, prosody=p.prosody, pauses=pauses, fps=fps)
+    return model.generate_normalised(p.seed, p.labels, gibbs_steps=gibbs_steps, rng=p.rng), p.prosody
 
 
 def generate_features(model, audio, *, sr: int | None = None, seed=None, correlation="sample",
@@ -469,9 +476,8 @@ def generate_features(model, audio, *, sr: int | None = None, seed=None, correla
     style = model.resolve_style(style)
     if model.for_style(style) is not model:
         raise ConfigError("model", f"the style {style!r} has a model of its own: pass model.for_style(style)")
-    p = _prepare(model, audio, sr=sr, seed=seed, correlation=correlation, seed_pose=seed_frames(model, None),
-                 style=style)
-    return np.asarray(model.generate_normalised(p.seed, p.labels, gibbs_steps=k, rng=p.rng), dtype=np.float64)
+    z, _ = _model_output(model, audio, sr=sr, seed=seed, correlation=correlation, gibbs_steps=k, style=style)
+    return np.asarray(z, dtype=np.float64)
 
 
 def generator_for(model) -> Callable[..., Motion]:

@@ -285,27 +285,24 @@ class GestureModel(ArmSpaceFields):
         return out
 
     def _checked_range(self, bounds) -> FeatureRange | None:
-        if bounds is None:
-            return None
-        if not isinstance(bounds, FeatureRange):
-            raise ConfigError("feature_range", f"expected a FeatureRange, got {type(bounds).__name__}")
-        if bounds.n_features != self.stack.n_channels:
-            raise ConfigError("feature_range", f"it has {bounds.n_features} features, the model "
-                                               f"{self.stack.n_channels}")
-        return bounds
+        return None if bounds is None else self._per_feature("feature_range", bounds, FeatureRange, "it")
 
     def _checked_variance(self, scalings: Mapping[str, VarianceScaling]) -> dict[str, VarianceScaling]:
         out = {}
         for style, v in dict(scalings).items():
             if style not in self.styles:
                 raise ConfigError("variance_scaling", unknown_style_message(style, self.styles))
-            if not isinstance(v, VarianceScaling):
-                raise ConfigError("variance_scaling", f"expected VarianceScaling values, got {type(v).__name__}")
-            if v.n_features != self.stack.n_channels:
-                raise ConfigError("variance_scaling", f"the scaling of {style!r} has {v.n_features} features, "
-                                                      f"the model {self.stack.n_channels}")
-            out[str(style)] = v
+            out[str(style)] = self._per_feature("variance_scaling", v, VarianceScaling, f"the scaling of {style!r}")
         return out
+
+    def _per_feature(self, option: str, value, kind: type, what: str):
+        """``value``, a ``kind`` with one entry per arm feature of this model (ConfigError
+        naming ``option`` otherwise)."""
+        if not isinstance(value, kind):
+            raise ConfigError(option, f"expected {kind.__name__} values, got {type(value).__name__}")
+        if value.n_features != self.stack.n_channels:
+            raise ConfigError(option, f"{what} has {value.n_features} features, the model {self.stack.n_channels}")
+        return value
 
     def _checked_scales(self, scales: Mapping[str, float]) -> dict[str, float]:
         out = {}
