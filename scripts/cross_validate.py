@@ -120,7 +120,8 @@ def _rows(fold, train_seed: int, model: str, q: dict, o: dict, seconds: float) -
                  "above_head_pct": float(np.mean([r.get("above_head_pct", np.nan) for r in t["seeds"]])),
                  "original_r": t["reference"]["original"]["r"],
                  "original_above_head_pct": t["reference"]["original"].get("above_head_pct", float("nan")),
-                 "mismatched_r": t["reference"].get("mismatched", {}).get("r", float("nan"))}
+                 "mismatched_r": t["reference"].get("mismatched", {}).get("r", float("nan")),
+                 **_elsewhere_columns(t["reference"])}
                 for t in q["takes"]]
     return {"fold": fold.index, "train_seed": train_seed, "model": model, "per_take": per_take,
             "r": float(np.mean([r["r"] for r in rows])), "r_min": float(min(r["r"] for r in rows)),
@@ -134,8 +135,21 @@ def _rows(fold, train_seed: int, model: str, q: dict, o: dict, seconds: float) -
             "original_r": ref["r"], "original_max_excess_pct": ref["max_excess_pct"], "train_s": seconds}
 
 
+def _elsewhere_columns(reference: dict) -> dict:
+    """The person elsewhere (the median over their windows) in the units of the take row:
+    the std as a share of the original's."""
+    e = reference.get("elsewhere")
+    if e is None:
+        return {"elsewhere_std_pct": float("nan"), "elsewhere_hellinger": float("nan"),
+                "elsewhere_above_head_pct": float("nan")}
+    return {"elsewhere_std_pct": float(100 * e["median"]["speed_std_cm_s"] / reference["original"]["speed_std_cm_s"]),
+            "elsewhere_hellinger": e["median"]["hellinger_speed"],
+            "elsewhere_above_head_pct": e["median"].get("above_head_pct", float("nan"))}
+
+
 TAKE_COLUMNS = ("r", "r_min", "std_pct", "hellinger", "max_excess_pct", "above_head_pct", "original_r",
-                "original_above_head_pct", "mismatched_r")
+                "original_above_head_pct", "mismatched_r", "elsewhere_std_pct", "elsewhere_hellinger",
+                "elsewhere_above_head_pct")
 
 
 def take_table(rows: list[dict]) -> str:

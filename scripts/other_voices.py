@@ -18,7 +18,8 @@ prosody-matched correlation draw, retiming and rest, smoothing):
   the relative pauses of ``gesturegen evaluate-speech`` (20 dB under the speech level, at
   least 0.3 s): wrist speed in pauses over that in speech, and the share of pauses longer
   than 1.5 s in which the arms come to rest (summed wrist speed under 20 cm/s later than 1 s
-  in). On the held-out ZEGGS spans beside the person's own.
+  in). On the held-out ZEGGS spans beside the person's own, there and in the same take before
+  the span (the speech the model learned from).
 * **Hand height**: the share of frames with a wrist above the head joint; on the held-out
   spans beside the person's.
 * **Silence**: 5 s of digital silence put into the BEAT2 speech at 30 s, and a file of 5 s of
@@ -155,7 +156,7 @@ def main(argv=None) -> int:
     # ZEGGS: the person's motion at the model rate, its held-out spans and its mismatched stretches
     zeggs = {"067": (args.data / "zeggs" / "067_Speech_2_x_1_0", "Speech"),
              "001": (args.data / "zeggs-more" / "001_Neutral_0_x_1_0", "Neutral")}
-    person, held = {}, {}
+    person, held, before = {}, {}, {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for take, (stem, style) in zeggs.items():
@@ -165,6 +166,7 @@ def main(argv=None) -> int:
             n_hold = int(round(HOLDOUT_S * fps))
             a = m.n_frames - n_hold
             held[take] = (m.with_values(m.values[a:]), x[int(round(a / fps * sr)):], sr, style)
+            before[take] = (m.with_values(m.values[:a]), x[:int(round(a / fps * sr))], sr)
 
     def mismatched_r(pros, n):
         """Mean r of five stretches of the ZEGGS person's motion against this speech."""
@@ -243,6 +245,15 @@ def main(argv=None) -> int:
             row = _behaviour(model, m, pros, fps, quiet)
             row["r"] = _r(pros.intensity_db, summed_wrist_speed(_wrists(model, m), fps=fps), fps)
             rows.append(row)
+        # the same person before the held-out span (the speech the model learned from): how far
+        # the span's own figures are from the take's
+        m_before, x_before, sr_before = before[take]
+        pros_before = _intensity(model, x_before, sr_before)
+        usual = _behaviour(model, m_before, pros_before, fps, pros_before.intensity_db < PAUSE_DB)
+        usual["r"] = _r(pros_before.intensity_db, summed_wrist_speed(_wrists(model, m_before), fps=fps), fps)
+        lines.append(f"| {take} | the person, before the span ({m_before.n_frames / fps:.0f} s) | {_fmt(usual['r'])} | "
+                     f"{_fmt(usual['pause_ratio'], '.3f')} | {_fmt(100 * usual['to_rest'], '.0f')} % of "
+                     f"{usual['long_pauses']} | {_fmt(100 * usual['above_head'], '.1f')} % |")
         # three decimals: the bar is within 25 % of the person's ratio, and 0.32 x 1.25 is 0.40
         lines.append(f"| {take} | the person | {_fmt(real['r'])} | {_fmt(real['pause_ratio'], '.3f')} | "
                      f"{_fmt(100 * real['to_rest'], '.0f')} % of {real['long_pauses']} | "

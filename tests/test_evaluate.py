@@ -331,6 +331,57 @@ def test_default_model_end_to_end(tmp_path, zeggs_bvh):
     # on the Speech take, where another utterance's motion does not follow this speech at all
     speech = next(t for t in q["takes"] if t["style"] == "Speech")
     assert all(row["r"] > speech["reference"]["mismatched"]["r"] for row in speech["seeds"])
+    # on each take the speed histogram is nearer the span's than the person's own speech
+    # elsewhere in that style is, at its median window (docs/design.md, "Evaluation")
+    for t in q["takes"]:
+        elsewhere = t["reference"]["elsewhere"]
+        assert elsewhere["windows"] >= 20
+        assert all(row["hellinger_speed"] <= elsewhere["median"]["hellinger_speed"] for row in t["seeds"])
+
+
+def test_elsewhere_windows_avoid_the_excluded_frames():
+    from gesturegen.evaluation.heldout import elsewhere_starts
+
+    assert elsewhere_starts(100, 20, [(80, 100)], 10).tolist() == [0, 10, 20, 30, 40, 50, 60]
+    assert elsewhere_starts(100, 20, [(30, 40), (80, 100)], 10).tolist() == [0, 10, 40, 50, 60]
+    assert elsewhere_starts(15, 20, [], 10).size == 0
+
+
+def test_the_person_elsewhere_is_every_window_of_the_other_speech_of_the_style(synthetic):
+    """The person elsewhere: every held-out-length window, a second apart, of the take's
+    training part and of the other unmirrored takes with speech of its style."""
+    from dataclasses import replace
+
+    from gesturegen.evaluation.heldout import ELSEWHERE_HOP_S
+    from gesturegen.evaluation.quality import format_quality, holdout_quality
+
+    c = synthetic["corpus"]
+    cut, hop = N_TOTAL - HOLDOUT, int(ELSEWHERE_HOP_S * FPS)
+    gen = RecordedMotion(synthetic["values"], cut)
+    gen.max_wrist_accel = c.max_wrist_accel
+    q = holdout_quality(c, gen, seeds=(0,))
+    take = q["takes"][0]["reference"]
+    e = take["elsewhere"]
+    assert e["windows"] == len(range(0, cut - HOLDOUT + 1, hop)) == 5
+    assert q["reference"]["elsewhere"]["windows"] == 5
+    # the mismatched part (the earliest one) is one of the windows: within their range on every measure
+    for name in ("r", "speed_std_cm_s", "hellinger_speed"):
+        assert e["min"][name] <= take["mismatched"][name] + 1e-12
+        assert take["mismatched"][name] <= e["max"][name] + 1e-12
+        assert e["min"][name] <= e["median"][name] <= e["max"][name]
+    # the held-out frames are never a window (the synthetic syllables repeat at 3 Hz, so a
+    # window 8 s earlier can follow this speech nearly as well as the person's own motion)
+    assert e["min"]["hellinger_speed"] > 0.05
+    assert e["median"]["r"] < take["original"]["r"]
+    assert "the person elsewhere: median of 5 windows" in format_quality(q)
+    # a mirror and a take of another style are no sources; another take of the style is (here
+    # one that holds nothing out: its every window, the held-out times' copy among them)
+    rec = c.recordings[0]
+    more = replace(c, recordings=[rec, replace(rec, stem="spk_mirror", mirror_of="spk"),
+                                  replace(rec, stem="other", style="Other"), replace(rec, stem="spk2")])
+    e2 = holdout_quality(more, gen, seeds=(0,))["takes"][0]["reference"]["elsewhere"]
+    assert e2["windows"] == 5 + len(range(0, N_TOTAL - HOLDOUT + 1, hop))
+    assert e2["min"]["hellinger_speed"] == pytest.approx(0.0, abs=1e-9)
 
 
 def test_mismatched_falls_back_to_training_segments_without_bvh(synthetic, tmp_path):

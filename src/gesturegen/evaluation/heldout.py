@@ -10,6 +10,14 @@ Shared by ``gesturegen evaluate`` (:mod:`.evaluate`) and the model checks (:mod:
 * :func:`metric_bins`, :func:`reference_histograms` and :func:`clip_metrics` measure a
   stretch or a clip of it against the original motion;
 * :func:`audio_span` cuts a recording's speech to a stretch of frames.
+
+Beside the one mismatched part, every stretch also carries **the person elsewhere**: every
+window of its length, a second apart, in the other speech of the same style (the take's own
+training part and the other takes with speech of that style, mirrors left out, held-out
+frames never). Measured against the stretch as the generated motion is
+(:func:`gesturegen.evaluation.quality.holdout_quality`), they say how far the person's own
+motion lies from this stretch's by each measure: how close a generator can be expected to
+come (docs/design.md, "How far the person is from the person").
 """
 
 from __future__ import annotations
@@ -32,7 +40,10 @@ from . import baselines as B
 from . import metrics as M
 
 __all__ = ["heldout_stretches", "metric_bins", "reference_histograms", "clip_metrics", "audio_span",
-           "prosody_config", "style_options"]
+           "prosody_config", "style_options", "elsewhere_starts", "ELSEWHERE_HOP_S"]
+
+# The person elsewhere: windows this far apart (overlapping, so the extremes are not one window's luck).
+ELSEWHERE_HOP_S = 1.0
 
 
 def prosody_config(corpus) -> ProsodyConfig:
@@ -102,6 +113,33 @@ def _mismatch_source(corpus, recording, cache: dict) -> tuple[np.ndarray, list, 
         out = (full, seams, f"training segments of {recording.stem} (arms on the neutral body; BVH unreadable: "
                             f"{exc.message})")
     cache[recording.stem] = out
+    return out
+
+
+def elsewhere_starts(n_source: int, length: int, exclude: list[tuple[int, int]], hop: int) -> np.ndarray:
+    """Starts of the windows of ``length`` frames, ``hop`` apart, in a source of ``n_source``
+    frames that touch no ``exclude`` range (start, stop exclusive)."""
+    starts = np.arange(0, max(int(n_source) - int(length) + 1, 0), max(int(hop), 1))
+    ok = np.ones(starts.size, dtype=bool)
+    for a, b in exclude:
+        ok &= (starts + length <= a) | (starts >= b)
+    return starts[ok]
+
+
+def _elsewhere(corpus, rec, n: int, cache: dict, positions) -> list[dict]:
+    """The person elsewhere for a stretch of ``n`` frames of ``rec``: per source recording
+    (its other speech of the same style, mirrors left out), the wrist and head positions of
+    the whole source and the starts of its windows (module docstring)."""
+    hop = int(round(ELSEWHERE_HOP_S * corpus.fps))
+    out = []
+    for other in sorted(corpus.recordings, key=lambda r: (r.stem != rec.stem, r.stem)):
+        if not other.paired or other.mirror_of is not None or other.style != rec.style:
+            continue
+        src, exclude, name = _mismatch_source(corpus, other, cache)
+        starts = elsewhere_starts(src.shape[0], n, exclude, hop)
+        if starts.size:
+            wrists, head = positions(other.stem, src)
+            out.append({"source": name, "positions": wrists, "head_positions": head, "starts": starts})
     return out
 
 
@@ -209,6 +247,12 @@ def heldout_stretches(corpus, model, *, seed: int, gibbs_steps: int, progress: b
         return joint_positions(skel, values, [HEAD_JOINT])[:, 0] if HEAD_JOINT in skel.names else None
 
     arms_on_body = corpus.arm_space.merge
+    source_positions = {}
+
+    def positions_of(stem: str, values: np.ndarray):
+        if stem not in source_positions:
+            source_positions[stem] = (wpos(values), hpos(values))
+        return source_positions[stem]
 
     for k, seg in enumerate(corpus.holdout_segments()):
         if seg.full_motion is None:
@@ -262,5 +306,6 @@ def heldout_stretches(corpus, model, *, seed: int, gibbs_steps: int, progress: b
                     "positions": {c: wpos(v) for c, v in values.items()},
                     "head_positions": {c: hpos(v) for c, v in values.items()},
                     "mismatch_positions": wpos(src), "mismatch_exclude": exclude,
-                    "mismatch_source": src_name, "mismatch_whole_start": m0})
+                    "mismatch_source": src_name, "mismatch_whole_start": m0,
+                    "elsewhere": _elsewhere(corpus, rec, n, cache, positions_of)})
     return out, notes

@@ -103,6 +103,15 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_
                 takes[k]["reference"][c] = dict(rows[-1])
         if rows:
             reference[c] = mean(rows)
+    for k, st in enumerate(stretches):
+        found = _elsewhere_summary(st, lambda pos, head, k=k, n=st["n_frames"]: dict(measure(pos, k, n),
+                                                                                     **above_head(pos, head)))
+        if found:
+            takes[k]["reference"]["elsewhere"] = found
+    if takes and all("elsewhere" in t["reference"] for t in takes):
+        found = [t["reference"]["elsewhere"] for t in takes]
+        reference["elsewhere"] = {part: mean([f[part] for f in found]) for part in ("median", "min", "max")}
+        reference["elsewhere"].update(windows=int(sum(f["windows"] for f in found)), frames=found[0]["frames"])
     # the real held-out motion against the same training range: how far people themselves go
     reference["original"].update(range_check(np.concatenate([s.motion for s in holdout])))
     for k, t in enumerate(takes):
@@ -150,6 +159,25 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_
                          "above 0 dB) against the summed wrist speed, best lag within ±0.5 s"}
 
 
+def _elsewhere_summary(stretch: dict, measure) -> dict | None:
+    """The person elsewhere (:mod:`.heldout`) measured against ``stretch``: every window by
+    ``measure(wrist positions, head positions)``, then per measure the median, the lowest and
+    the highest over the windows. None when the stretch has no such window."""
+    rows = []
+    n = stretch["n_frames"]
+    for source in stretch.get("elsewhere") or []:
+        pos, head = source["positions"], source["head_positions"]
+        for s in source["starts"]:
+            rows.append(measure(pos[s: s + n], None if head is None else head[s: s + n]))
+    if not rows:
+        return None
+    names = [name for name in rows[0] if name != "lag_s"]
+    return {"windows": len(rows), "frames": n,
+            "median": {name: float(np.median([r[name] for r in rows])) for name in names},
+            "min": {name: float(np.min([r[name] for r in rows])) for name in names},
+            "max": {name: float(np.max([r[name] for r in rows])) for name in names}}
+
+
 def _quality_rows(reference: dict, seeds: list[dict]) -> list[str]:
     lines = ["| motion | r (best lag) | lag s | wrist-speed std cm/s | Hellinger speed | outside range % "
              "| max excess % | max accel / threshold | hand above head % |",
@@ -159,9 +187,21 @@ def _quality_rows(reference: dict, seeds: list[dict]) -> list[str]:
         return f"{r['above_head_pct']:.1f}" if "above_head_pct" in r else ""
 
     for c, r in reference.items():
+        if c == "elsewhere":
+            continue
         rng = (f"{r['out_of_range_pct']:.1f} | {r['max_excess_pct']:.1f}" if "max_excess_pct" in r else " | ")
         lines.append(f"| {c} | {r['r']:.3f} | {r['lag_s']:+.2f} | {r['speed_std_cm_s']:.1f} | "
                      f"{r['hellinger_speed']:.3f} | {rng} | | {head(r)} |")
+    if "elsewhere" in reference:
+        e = reference["elsewhere"]
+        lo, mid, hi = e["min"], e["median"], e["max"]
+
+        def spread(name: str, digits: int) -> str:
+            return f"{mid[name]:.{digits}f} ({lo[name]:.{digits}f} to {hi[name]:.{digits}f})"
+
+        lines.append(f"| the person elsewhere: median of {e['windows']} windows (lowest to highest) | "
+                     f"{spread('r', 3)} | | {spread('speed_std_cm_s', 1)} | {spread('hellinger_speed', 3)} | | | | "
+                     f"{spread('above_head_pct', 1) if 'above_head_pct' in mid else ''} |")
     for r in seeds:
         lines.append(f"| generated, seed {r['seed']} | {r['r']:.3f} | {r['lag_s']:+.2f} | {r['speed_std_cm_s']:.1f} | "
                      f"{r['hellinger_speed']:.3f} | {r['out_of_range_pct']:.1f} | {r['max_excess_pct']:.1f} | "
