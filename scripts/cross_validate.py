@@ -137,18 +137,19 @@ def _rows(fold, train_seed: int, model: str, q: dict, o: dict, seconds: float) -
 
 def _elsewhere_columns(reference: dict) -> dict:
     """The person elsewhere (the median over their windows) in the units of the take row:
-    the std as a share of the original's."""
+    their synchrony with their own speech, the std as a share of the original's."""
     e = reference.get("elsewhere")
     if e is None:
-        return {"elsewhere_std_pct": float("nan"), "elsewhere_hellinger": float("nan"),
-                "elsewhere_above_head_pct": float("nan")}
-    return {"elsewhere_std_pct": float(100 * e["median"]["speed_std_cm_s"] / reference["original"]["speed_std_cm_s"]),
+        return {"elsewhere_own_r": float("nan"), "elsewhere_std_pct": float("nan"),
+                "elsewhere_hellinger": float("nan"), "elsewhere_above_head_pct": float("nan")}
+    return {"elsewhere_own_r": e["median"].get("own_r", float("nan")),
+            "elsewhere_std_pct": float(100 * e["median"]["speed_std_cm_s"] / reference["original"]["speed_std_cm_s"]),
             "elsewhere_hellinger": e["median"]["hellinger_speed"],
             "elsewhere_above_head_pct": e["median"].get("above_head_pct", float("nan"))}
 
 
 TAKE_COLUMNS = ("r", "r_min", "std_pct", "hellinger", "max_excess_pct", "above_head_pct", "original_r",
-                "original_above_head_pct", "mismatched_r", "elsewhere_std_pct", "elsewhere_hellinger",
+                "original_above_head_pct", "mismatched_r", "elsewhere_own_r", "elsewhere_std_pct", "elsewhere_hellinger",
                 "elsewhere_above_head_pct")
 
 

@@ -5,6 +5,7 @@
                                                     [--config CFG.toml] [--set KEY=VALUE ...]
                                                     [--out src/gesturegen/assets/default_model] [--seed 0]
                                                     [--restarts N] [--no-calibrate] [--style-model STYLE ...]
+                                                    [--measure-only]
 
 With no options it makes the shipped model: ``prepare`` of ``../shared/data/zeggs`` and
 ``zeggs-more`` (067 in the Speech style; 001 and its mirror, Neutral) with the motion-only
@@ -35,6 +36,11 @@ style").
 closest to the real motion (:mod:`gesturegen.evaluation.restarts`; no held-out data
 involved). That check was validated for the one-take model with the self-fed top layer, not
 for the labels-first training of today's defaults, so the shipped model is one run, seed 0.
+``--measure-only`` trains nothing: it measures the model already in ``--out`` on the same
+held-out spans (prepared as above, so the options must be those it was trained with) and
+stores the tables again, for when the measures have grown (the weights and the calibrated
+stages are left as they are).
+
 The model inherits the data's licence: ZEGGS, CC BY-NC-ND 4.0 — non-commercial use only.
 """
 
@@ -85,6 +91,8 @@ def main(argv=None) -> int:
     ap.add_argument("--style-model", dest="style_models", action="append", default=[], metavar="STYLE",
                     help="also train a model of its own for this style on its takes alone, which then "
                          "generates it (repeatable; default none)")
+    ap.add_argument("--measure-only", action="store_true",
+                    help="train nothing: measure the model in --out on the held-out spans again and store the tables")
     args = ap.parse_args(argv)
     if args.motion_only is None:
         args.motion_only = [DATA / "zeggs-motion"]
@@ -108,6 +116,8 @@ def main(argv=None) -> int:
 
     with tempfile.TemporaryDirectory() as tmp:
         corpus = prepared(args.data, args.motion_only, "corpus")
+        if args.measure_only:
+            return measure_again(corpus, args.out)
         for style in args.style_models:                 # before any training
             if style not in corpus.styles:
                 raise SystemExit(f"error: --style-model: no take with speech is of the style {style!r}; "
@@ -164,6 +174,24 @@ def main(argv=None) -> int:
         print(format_one_step(own.training["holdout_one_step_mse"]))
     print(format_quality(quality))
     print(f"model written to {args.out}")
+    return 0
+
+
+def measure_again(corpus, out: Path) -> int:
+    """``--measure-only``: the held-out tables of the model in ``out``, measured again and stored."""
+    from gesturegen.evaluation.quality import format_one_step, format_quality, holdout_quality, one_step_prediction
+    from gesturegen.models import GestureModel
+
+    model = GestureModel.load(out)
+    if abs(model.fps - corpus.fps) > 1e-6 * corpus.fps:
+        raise SystemExit(f"error: {out}: the model runs at {model.fps:g} fps, the corpus at {corpus.fps:g}; "
+                         "give the options it was trained with")
+    model.training["holdout_quality"] = quality = holdout_quality(corpus, model, seeds=QUALITY_SEEDS)
+    model.training["holdout_one_step_mse"] = one_step = one_step_prediction(corpus, model)
+    model.save(out)
+    print(format_one_step(one_step))
+    print(format_quality(quality))
+    print(f"model measured again, tables written to {out}")
     return 0
 
 

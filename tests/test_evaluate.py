@@ -347,7 +347,7 @@ def test_elsewhere_windows_avoid_the_excluded_frames():
     assert elsewhere_starts(15, 20, [], 10).size == 0
 
 
-def test_the_person_elsewhere_is_every_window_of_the_other_speech_of_the_style(synthetic):
+def test_the_person_elsewhere_is_every_window_of_the_other_speech_of_the_style(synthetic, tmp_path):
     """The person elsewhere: every held-out-length window, a second apart, of the take's
     training part and of the other unmirrored takes with speech of its style."""
     from dataclasses import replace
@@ -373,7 +373,11 @@ def test_the_person_elsewhere_is_every_window_of_the_other_speech_of_the_style(s
     # window 8 s earlier can follow this speech nearly as well as the person's own motion)
     assert e["min"]["hellinger_speed"] > 0.05
     assert e["median"]["r"] < take["original"]["r"]
-    assert "the person elsewhere: median of 5 windows" in format_quality(q)
+    # with their own speech the windows follow it as the held-out span's motion follows its own
+    assert e["min"]["own_r"] > 0.6 and e["median"]["own_r"] == pytest.approx(take["original"]["r"], abs=0.1)
+    table = format_quality(q)
+    assert "the person elsewhere, with this speech: median of 5 windows" in table
+    assert f"| the person elsewhere, with their own speech | {e['median']['own_r']:.3f} (" in table
     # a mirror and a take of another style are no sources; another take of the style is (here
     # one that holds nothing out: its every window, the held-out times' copy among them)
     rec = c.recordings[0]
@@ -382,6 +386,11 @@ def test_the_person_elsewhere_is_every_window_of_the_other_speech_of_the_style(s
     e2 = holdout_quality(more, gen, seeds=(0,))["takes"][0]["reference"]["elsewhere"]
     assert e2["windows"] == 5 + len(range(0, N_TOTAL - HOLDOUT + 1, hop))
     assert e2["min"]["hellinger_speed"] == pytest.approx(0.0, abs=1e-9)
+    # motion rebuilt from training segments (the BVH gone) no longer lines up with its speech:
+    # measured with this speech, not with its own
+    moved = replace(c, recordings=[replace(rec, bvh_path=str(tmp_path / "gone.bvh"))])
+    e3 = holdout_quality(moved, gen, seeds=(0,))["takes"][0]["reference"]["elsewhere"]
+    assert e3["windows"] >= 1 and "own_r" not in e3["median"]
 
 
 def test_mismatched_falls_back_to_training_segments_without_bvh(synthetic, tmp_path):

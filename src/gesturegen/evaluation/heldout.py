@@ -17,7 +17,8 @@ training part and the other takes with speech of that style, mirrors left out, h
 frames never). Measured against the stretch as the generated motion is
 (:func:`gesturegen.evaluation.quality.holdout_quality`), they say how far the person's own
 motion lies from this stretch's by each measure: how close a generator can be expected to
-come (docs/design.md, "How far the person is from the person").
+come; and each window's synchrony with its own speech (the take's intensity, cut to the
+window) says how well the person follows speech elsewhere (docs/design.md, "Evaluation").
 """
 
 from __future__ import annotations
@@ -85,6 +86,9 @@ def _fit_length(values: np.ndarray, n: int) -> np.ndarray:
     return np.concatenate([values, np.repeat(values[-1:], n - values.shape[0], axis=0)])
 
 
+_FROM_BVH = "source BVH "     # how a source read from its own BVH is named (frames line up with its audio)
+
+
 def _mismatch_source(corpus, recording, cache: dict) -> tuple[np.ndarray, list, str]:
     """Full-skeleton values of a recording for the mismatched condition, its holdout ranges, the source."""
     if recording.stem in cache:
@@ -100,7 +104,7 @@ def _mismatch_source(corpus, recording, cache: dict) -> tuple[np.ndarray, list, 
             motion = resample_motion(motion, fps=corpus.fps)
         if motion.values.shape[1] != corpus.skeleton.n_channels:
             raise BVHError(recording.bvh_path, "skeleton differs from the corpus's")
-        out = (motion.values[: recording.n_frames], holdout, f"source BVH {Path(recording.bvh_path).name}")
+        out = (motion.values[: recording.n_frames], holdout, f"{_FROM_BVH}{Path(recording.bvh_path).name}")
     except BVHError as exc:
         train = [corpus.arm_degrees(s.motion) for s in corpus.train_segments() if s.recording == recording.stem]
         if not train:
@@ -126,10 +130,12 @@ def elsewhere_starts(n_source: int, length: int, exclude: list[tuple[int, int]],
     return starts[ok]
 
 
-def _elsewhere(corpus, rec, n: int, cache: dict, positions) -> list[dict]:
+def _elsewhere(corpus, rec, n: int, cache: dict, positions, intensity) -> list[dict]:
     """The person elsewhere for a stretch of ``n`` frames of ``rec``: per source recording
     (its other speech of the same style, mirrors left out), the wrist and head positions of
-    the whole source and the starts of its windows (module docstring)."""
+    the whole source, its Praat intensity (dB, the whole take's, None where its motion was
+    rebuilt from training segments and no longer lines up with it) and the starts of its
+    windows (module docstring)."""
     hop = int(round(ELSEWHERE_HOP_S * corpus.fps))
     out = []
     for other in sorted(corpus.recordings, key=lambda r: (r.stem != rec.stem, r.stem)):
@@ -139,7 +145,9 @@ def _elsewhere(corpus, rec, n: int, cache: dict, positions) -> list[dict]:
         starts = elsewhere_starts(src.shape[0], n, exclude, hop)
         if starts.size:
             wrists, head = positions(other.stem, src)
-            out.append({"source": name, "positions": wrists, "head_positions": head, "starts": starts})
+            own = intensity(other, src.shape[0]) if name.startswith(_FROM_BVH) else None
+            out.append({"source": name, "positions": wrists, "head_positions": head, "intensity_db": own,
+                        "starts": starts})
     return out
 
 
@@ -254,6 +262,14 @@ def heldout_stretches(corpus, model, *, seed: int, gibbs_steps: int, progress: b
             source_positions[stem] = (wpos(values), hpos(values))
         return source_positions[stem]
 
+    def intensity_of(recording, n_frames: int) -> np.ndarray:
+        key = ("intensity", recording.stem)
+        if key not in source_positions:
+            audio, sr = audio_span(recording, 0, n_frames, fps, cache=audio_cache)
+            source_positions[key] = np.asarray(extract_prosody(audio, sr=sr, fps=fps, config=pcfg,
+                                                               n_frames=n_frames).intensity_db, dtype=np.float64)
+        return source_positions[key]
+
     for k, seg in enumerate(corpus.holdout_segments()):
         if seg.full_motion is None:
             raise CorpusError(seg.recording, "held-out segment has no full_motion; prepare the corpus again")
@@ -307,5 +323,5 @@ def heldout_stretches(corpus, model, *, seed: int, gibbs_steps: int, progress: b
                     "head_positions": {c: hpos(v) for c, v in values.items()},
                     "mismatch_positions": wpos(src), "mismatch_exclude": exclude,
                     "mismatch_source": src_name, "mismatch_whole_start": m0,
-                    "elsewhere": _elsewhere(corpus, rec, n, cache, positions_of)})
+                    "elsewhere": _elsewhere(corpus, rec, n, cache, positions_of, intensity_of)})
     return out, notes

@@ -105,7 +105,7 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_
             reference[c] = mean(rows)
     for k, st in enumerate(stretches):
         found = _elsewhere_summary(st, lambda pos, head, k=k, n=st["n_frames"]: dict(measure(pos, k, n),
-                                                                                     **above_head(pos, head)))
+                                                                                     **above_head(pos, head)), fps)
         if found:
             takes[k]["reference"]["elsewhere"] = found
     if takes and all("elsewhere" in t["reference"] for t in takes):
@@ -159,23 +159,32 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_
                          "above 0 dB) against the summed wrist speed, best lag within ±0.5 s"}
 
 
-def _elsewhere_summary(stretch: dict, measure) -> dict | None:
+def _elsewhere_summary(stretch: dict, measure, fps: float) -> dict | None:
     """The person elsewhere (:mod:`.heldout`) measured against ``stretch``: every window by
-    ``measure(wrist positions, head positions)``, then per measure the median, the lowest and
-    the highest over the windows. None when the stretch has no such window."""
-    rows = []
+    ``measure(wrist positions, head positions)``, and (``own_r``, where every window's own
+    speech is known) its synchrony with that speech; then per measure the median, the lowest
+    and the highest over the windows. None when the stretch has no such window."""
+    rows, own = [], []
     n = stretch["n_frames"]
     for source in stretch.get("elsewhere") or []:
-        pos, head = source["positions"], source["head_positions"]
+        pos, head, db = source["positions"], source["head_positions"], source["intensity_db"]
         for s in source["starts"]:
             rows.append(measure(pos[s: s + n], None if head is None else head[s: s + n]))
+            if db is not None:
+                window = db[s: s + n]
+                own.append(M.lagged_correlation(M.noise_floor_clip(window, floor_db=M.noise_floor_db(window)),
+                                                M.summed_wrist_speed(pos[s: s + n], fps=fps), fps=fps)["r"])
     if not rows:
         return None
     names = [name for name in rows[0] if name != "lag_s"]
-    return {"windows": len(rows), "frames": n,
-            "median": {name: float(np.median([r[name] for r in rows])) for name in names},
-            "min": {name: float(np.min([r[name] for r in rows])) for name in names},
-            "max": {name: float(np.max([r[name] for r in rows])) for name in names}}
+    out = {"windows": len(rows), "frames": n,
+           "median": {name: float(np.median([r[name] for r in rows])) for name in names},
+           "min": {name: float(np.min([r[name] for r in rows])) for name in names},
+           "max": {name: float(np.max([r[name] for r in rows])) for name in names}}
+    if own and len(own) == len(rows):      # every window's own speech: their synchrony with it
+        out["median"]["own_r"], out["min"]["own_r"], out["max"]["own_r"] = (
+            float(np.median(own)), float(np.min(own)), float(np.max(own)))
+    return out
 
 
 def _quality_rows(reference: dict, seeds: list[dict]) -> list[str]:
@@ -199,9 +208,12 @@ def _quality_rows(reference: dict, seeds: list[dict]) -> list[str]:
         def spread(name: str, digits: int) -> str:
             return f"{mid[name]:.{digits}f} ({lo[name]:.{digits}f} to {hi[name]:.{digits}f})"
 
-        lines.append(f"| the person elsewhere: median of {e['windows']} windows (lowest to highest) | "
-                     f"{spread('r', 3)} | | {spread('speed_std_cm_s', 1)} | {spread('hellinger_speed', 3)} | | | | "
+        lines.append(f"| the person elsewhere, with this speech: median of {e['windows']} windows "
+                     f"(lowest to highest) | {spread('r', 3)} | | {spread('speed_std_cm_s', 1)} | "
+                     f"{spread('hellinger_speed', 3)} | | | | "
                      f"{spread('above_head_pct', 1) if 'above_head_pct' in mid else ''} |")
+        if "own_r" in mid:
+            lines.append(f"| the person elsewhere, with their own speech | {spread('own_r', 3)} | | | | | | | |")
     for r in seeds:
         lines.append(f"| generated, seed {r['seed']} | {r['r']:.3f} | {r['lag_s']:+.2f} | {r['speed_std_cm_s']:.1f} | "
                      f"{r['hellinger_speed']:.3f} | {r['out_of_range_pct']:.1f} | {r['max_excess_pct']:.1f} | "
