@@ -149,8 +149,8 @@ def _elsewhere_columns(reference: dict) -> dict:
 
 
 TAKE_COLUMNS = ("r", "r_min", "std_pct", "hellinger", "max_excess_pct", "above_head_pct", "original_r",
-                "original_above_head_pct", "mismatched_r", "elsewhere_own_r", "elsewhere_std_pct", "elsewhere_hellinger",
-                "elsewhere_above_head_pct")
+                "original_above_head_pct", "mismatched_r", "elsewhere_own_r", "elsewhere_std_pct",
+                "elsewhere_hellinger", "elsewhere_above_head_pct")
 
 
 def take_table(rows: list[dict]) -> str:
