@@ -393,6 +393,25 @@ def test_the_person_elsewhere_is_every_window_of_the_other_speech_of_the_style(s
     assert e3["windows"] >= 1 and "own_r" not in e3["median"]
 
 
+def test_acceleration_is_measured_against_the_corpus_motion_at_its_own_rate(synthetic):
+    """The acceleration check divides by the corpus's largest training acceleration (the same
+    frame rate as the measured motion), whatever threshold the model carries."""
+    from gesturegen.evaluation.metrics import wrist_positions
+    from gesturegen.evaluation.quality import holdout_quality
+    from gesturegen.generation.smoothing import wrist_acceleration
+
+    c = synthetic["corpus"]
+    cut = N_TOTAL - HOLDOUT
+    ratios = []
+    for model_threshold in (1.0, 1e6):
+        gen = RecordedMotion(synthetic["values"], cut)
+        gen.max_wrist_accel = model_threshold
+        ratios.append(holdout_quality(c, gen, seeds=(0,))["seeds"][0]["max_accel_ratio"])
+    held = Motion(c.skeleton, synthetic["values"][cut:], 1.0 / FPS)
+    expected = wrist_acceleration(wrist_positions(held, c.wrist_joints), fps=FPS).max() / c.max_wrist_accel
+    assert ratios[0] == ratios[1] == pytest.approx(expected, rel=1e-9)
+
+
 def test_mismatched_falls_back_to_training_segments_without_bvh(synthetic, tmp_path):
     from dataclasses import replace
 

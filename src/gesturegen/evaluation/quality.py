@@ -13,8 +13,11 @@ of the wrist-speed histogram to the original's), plus two checks of "lively but 
   range is meaningful (an Euler angle is only defined up to whole turns); the same check
   of the real held-out motion is reported beside it;
 * ``max_accel_ratio`` — the largest wrist acceleration of the generated motion over the
-  smoothing threshold (the training motion's largest, same measure:
-  :func:`gesturegen.generation.smoothing.wrist_acceleration`); the bar: at most 1;
+  training motion's largest at the same frame rate, the corpus's (same measure:
+  :func:`gesturegen.generation.smoothing.wrist_acceleration`; for the model's own corpus, the
+  smoothing threshold); the bar: at most 1. A finite-difference acceleration grows with the
+  frame rate (on ZEGGS 067 the person's largest at 30 fps is 1.5 times that at 15 fps), so a
+  model's threshold from another rate says nothing of motion measured at this one;
 
 and where the hands are: ``above_head_pct``, the share of frames with a wrist above the head
 joint of the same body (the person's own; for generated motion, the neutral body's), beside
@@ -123,6 +126,7 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_
     space = corpus.arm_space
     cols = np.asarray(space.channel_index)
     generate = generator_for(model)
+    threshold = float(corpus.max_wrist_accel)       # the training motion's, at the rate measured here
     for seed in seeds:
         rows, arms_all, acc_max = [], [], 0.0
         for k, st in enumerate(stretches):
@@ -147,10 +151,10 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_
             acc = float(wrist_acceleration(pos, fps=fps).max())
             acc_max = max(acc_max, acc)
             takes[k]["seeds"].append(dict(rows[-1], seed=int(seed), **range_check(arms),
-                                          max_accel_ratio=acc / float(model.max_wrist_accel)))
+                                          max_accel_ratio=acc / threshold))
         row = mean(rows)
         row.update(seed=int(seed), **range_check(np.concatenate(arms_all)),
-                   max_accel_ratio=acc_max / float(model.max_wrist_accel))
+                   max_accel_ratio=acc_max / threshold)
         per_seed.append(row)
     return {"reference": reference, "seeds": per_seed, "takes": takes, "gibbs_steps": int(gibbs_steps),
             "smooth": smooth if smooth == "paper" else bool(smooth),
