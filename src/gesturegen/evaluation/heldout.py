@@ -255,7 +255,7 @@ def heldout_stretches(corpus, model, *, seed: int, gibbs_steps: int, progress: b
         return joint_positions(skel, values, [HEAD_JOINT])[:, 0] if HEAD_JOINT in skel.names else None
 
     arms_on_body = corpus.arm_space.merge
-    source_positions = {}
+    source_positions, source_intensity = {}, {}      # the person elsewhere: each source once
 
     def positions_of(stem: str, values: np.ndarray):
         if stem not in source_positions:
@@ -263,12 +263,11 @@ def heldout_stretches(corpus, model, *, seed: int, gibbs_steps: int, progress: b
         return source_positions[stem]
 
     def intensity_of(recording, n_frames: int) -> np.ndarray:
-        key = ("intensity", recording.stem)
-        if key not in source_positions:
+        if recording.stem not in source_intensity:
             audio, sr = audio_span(recording, 0, n_frames, fps, cache=audio_cache)
-            source_positions[key] = np.asarray(extract_prosody(audio, sr=sr, fps=fps, config=pcfg,
-                                                               n_frames=n_frames).intensity_db, dtype=np.float64)
-        return source_positions[key]
+            pros_all = extract_prosody(audio, sr=sr, fps=fps, config=pcfg, n_frames=n_frames)
+            source_intensity[recording.stem] = np.asarray(pros_all.intensity_db, dtype=np.float64)
+        return source_intensity[recording.stem]
 
     for k, seg in enumerate(corpus.holdout_segments()):
         if seg.full_motion is None:

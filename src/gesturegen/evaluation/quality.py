@@ -113,7 +113,9 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_
             takes[k]["reference"]["elsewhere"] = found
     if takes and all("elsewhere" in t["reference"] for t in takes):
         found = [t["reference"]["elsewhere"] for t in takes]
-        reference["elsewhere"] = {part: mean([f[part] for f in found]) for part in ("median", "min", "max")}
+        common = [name for name in found[0]["median"] if all(name in f["median"] for f in found)]
+        reference["elsewhere"] = {part: mean([{name: f[part][name] for name in common} for f in found])
+                                  for part in ("median", "min", "max")}
         reference["elsewhere"].update(windows=int(sum(f["windows"] for f in found)), frames=found[0]["frames"])
     # the real held-out motion against the same training range: how far people themselves go
     reference["original"].update(range_check(np.concatenate([s.motion for s in holdout])))
