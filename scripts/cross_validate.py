@@ -121,6 +121,10 @@ def _rows(fold, train_seed: int, model: str, q: dict, o: dict, seconds: float) -
                  "original_r": t["reference"]["original"]["r"],
                  "original_above_head_pct": t["reference"]["original"].get("above_head_pct", float("nan")),
                  "mismatched_r": t["reference"].get("mismatched", {}).get("r", float("nan")),
+                 "pause_ratio": _finite_mean(r["pause_ratio"] for r in t["seeds"]),
+                 "original_pause_ratio": t["reference"]["original"]["pause_ratio"],
+                 "pauses_to_rest_pct": _finite_mean(r["pauses_to_rest_pct"] for r in t["seeds"]),
+                 "original_pauses_to_rest_pct": t["reference"]["original"]["pauses_to_rest_pct"],
                  **_elsewhere_columns(t["reference"])}
                 for t in q["takes"]]
     return {"fold": fold.index, "train_seed": train_seed, "model": model, "per_take": per_take,
@@ -133,6 +137,11 @@ def _rows(fold, train_seed: int, model: str, q: dict, o: dict, seconds: float) -
             "original_above_head_pct": ref.get("above_head_pct", float("nan")),
             "one_step_crbm": o["crbm"], "one_step_repeat": o["repeat_last_frame"], "one_step_linear": o["linear_ar"],
             "original_r": ref["r"], "original_max_excess_pct": ref["max_excess_pct"], "train_s": seconds}
+
+
+def _finite_mean(values) -> float:
+    v = np.asarray(list(values), dtype=np.float64)
+    return float(v[np.isfinite(v)].mean()) if np.isfinite(v).any() else float("nan")
 
 
 def _elsewhere_columns(reference: dict) -> dict:
@@ -150,7 +159,8 @@ def _elsewhere_columns(reference: dict) -> dict:
 
 TAKE_COLUMNS = ("r", "r_min", "std_pct", "hellinger", "max_excess_pct", "above_head_pct", "original_r",
                 "original_above_head_pct", "mismatched_r", "elsewhere_own_r", "elsewhere_std_pct",
-                "elsewhere_hellinger", "elsewhere_above_head_pct")
+                "elsewhere_hellinger", "elsewhere_above_head_pct", "pause_ratio", "original_pause_ratio",
+                "pauses_to_rest_pct", "original_pauses_to_rest_pct")
 
 
 def take_table(rows: list[dict]) -> str:
@@ -164,7 +174,7 @@ def take_table(rows: list[dict]) -> str:
     for key in dict.fromkeys((r["model"], r["take"]) for r in rows):
         mine = [r for r in rows if (r["model"], r["take"]) == key]
         lines.append(f"| mean | | {key[0]} | {key[1]} | {mine[0]['style']} | "
-                     + " | ".join(f"{np.mean([r[c] for r in mine]):.3f}" for c in TAKE_COLUMNS) + " |")
+                     + " | ".join(f"{_finite_mean(r[c] for r in mine):.3f}" for c in TAKE_COLUMNS) + " |")
     return "\n".join(lines)
 
 

@@ -412,6 +412,39 @@ def test_acceleration_is_measured_against_the_corpus_motion_at_its_own_rate(synt
     assert ratios[0] == ratios[1] == pytest.approx(expected, rel=1e-9)
 
 
+def test_held_out_checks_measure_the_pauses_as_evaluate_speech_does(synthetic):
+    """Pause/speech speed and long pauses at rest beside the person's: motion that replays the
+    person's gives the person's figures; the synthetic speaker's arm slows in its pauses."""
+    from gesturegen.evaluation.behaviour import pause_speed_ratio
+    from gesturegen.evaluation.metrics import wrist_positions
+    from gesturegen.evaluation.quality import format_quality, holdout_quality, pause_behaviour
+    from gesturegen.evaluation.speech_only import pause_frames
+
+    c = synthetic["corpus"]
+    cut = N_TOTAL - HOLDOUT
+    gen = RecordedMotion(synthetic["values"], cut)
+    gen.max_wrist_accel = c.max_wrist_accel
+    q = holdout_quality(c, gen, seeds=(0,))
+    original, generated = q["takes"][0]["reference"]["original"], q["takes"][0]["seeds"][0]
+    assert generated["pause_ratio"] == pytest.approx(original["pause_ratio"], rel=1e-12)
+    assert original["pause_ratio"] < 0.8
+    # the measure by hand: evaluate-speech's pause frames of the span's own prosody
+    pros = extract_prosody(sf.read(c.recordings[0].audio_path)[0][int(cut / FPS * SR):], sr=SR, fps=FPS,
+                           n_frames=HOLDOUT)
+    wrists = wrist_positions(Motion(c.skeleton, synthetic["values"][cut:], 1.0 / FPS), c.wrist_joints)
+    pause = pause_frames(pros.pitch_hz, pros.intensity_db, fps=FPS)
+    assert original["pause_ratio"] == pytest.approx(pause_speed_ratio(wrists, pause, fps=FPS), rel=1e-6)
+    # wrists held still through every pause: a ratio near 0 (the speed's central difference
+    # still sees the step out of each pause at its last frame), and every long pause at rest
+    frozen = wrists.copy()
+    for t in np.flatnonzero(pause):
+        frozen[t] = frozen[t - 1] if t else frozen[t]
+    still = pause_behaviour(frozen, pause, fps=FPS, rest_height=None)
+    assert still["pause_ratio"] < 0.05
+    assert still["pauses_to_rest_pct"] == 100.0 or not np.isfinite(still["pauses_to_rest_pct"])
+    assert "| pause / speech speed |" in format_quality(q)
+
+
 def test_mismatched_falls_back_to_training_segments_without_bvh(synthetic, tmp_path):
     from dataclasses import replace
 

@@ -130,12 +130,12 @@ def elsewhere_starts(n_source: int, length: int, exclude: list[tuple[int, int]],
     return starts[ok]
 
 
-def _elsewhere(corpus, rec, n: int, cache: dict, positions, intensity) -> list[dict]:
+def _elsewhere(corpus, rec, n: int, cache: dict, positions, prosody) -> list[dict]:
     """The person elsewhere for a stretch of ``n`` frames of ``rec``: per source recording
     (its other speech of the same style, mirrors left out), the wrist and head positions of
-    the whole source, its Praat intensity (dB, the whole take's, None where its motion was
-    rebuilt from training segments and no longer lines up with it) and the starts of its
-    windows (module docstring)."""
+    the whole source, its Praat pitch (Hz) and intensity (dB) over the whole take (None where
+    its motion was rebuilt from training segments and no longer lines up with them) and the
+    starts of its windows (module docstring)."""
     hop = int(round(ELSEWHERE_HOP_S * corpus.fps))
     out = []
     for other in sorted(corpus.recordings, key=lambda r: (r.stem != rec.stem, r.stem)):
@@ -145,9 +145,9 @@ def _elsewhere(corpus, rec, n: int, cache: dict, positions, intensity) -> list[d
         starts = elsewhere_starts(src.shape[0], n, exclude, hop)
         if starts.size:
             wrists, head = positions(other.stem, src)
-            own = intensity(other, src.shape[0]) if name.startswith(_FROM_BVH) else None
-            out.append({"source": name, "positions": wrists, "head_positions": head, "intensity_db": own,
-                        "starts": starts})
+            pitch, db = prosody(other, src.shape[0]) if name.startswith(_FROM_BVH) else (None, None)
+            out.append({"source": name, "positions": wrists, "head_positions": head, "pitch_hz": pitch,
+                        "intensity_db": db, "starts": starts})
     return out
 
 
@@ -262,11 +262,12 @@ def heldout_stretches(corpus, model, *, seed: int, gibbs_steps: int, progress: b
             source_positions[stem] = (wpos(values), hpos(values))
         return source_positions[stem]
 
-    def intensity_of(recording, n_frames: int) -> np.ndarray:
+    def prosody_of(recording, n_frames: int) -> tuple[np.ndarray, np.ndarray]:
         if recording.stem not in source_intensity:
             audio, sr = audio_span(recording, 0, n_frames, fps, cache=audio_cache)
             pros_all = extract_prosody(audio, sr=sr, fps=fps, config=pcfg, n_frames=n_frames)
-            source_intensity[recording.stem] = np.asarray(pros_all.intensity_db, dtype=np.float64)
+            source_intensity[recording.stem] = (np.asarray(pros_all.pitch_hz, dtype=np.float64),
+                                                np.asarray(pros_all.intensity_db, dtype=np.float64))
         return source_intensity[recording.stem]
 
     for k, seg in enumerate(corpus.holdout_segments()):
@@ -317,10 +318,11 @@ def heldout_stretches(corpus, model, *, seed: int, gibbs_steps: int, progress: b
         out.append({"segment": k, "recording": seg.recording, "start_frame": int(seg.start_frame),
                     "n_frames": n, "audio": (audio, sr), "made": made, "style": rec.style,
                     "generation_style": style, "intensity_db": intensity_db,
+                    "pitch_hz": np.asarray(pros.pitch_hz, dtype=np.float64),
                     "noise_floor_db": M.noise_floor_db(intensity_db),
                     "positions": {c: wpos(v) for c, v in values.items()},
                     "head_positions": {c: hpos(v) for c, v in values.items()},
                     "mismatch_positions": wpos(src), "mismatch_exclude": exclude,
                     "mismatch_source": src_name, "mismatch_whole_start": m0,
-                    "elsewhere": _elsewhere(corpus, rec, n, cache, positions_of, intensity_of)})
+                    "elsewhere": _elsewhere(corpus, rec, n, cache, positions_of, prosody_of)})
     return out, notes

@@ -21,7 +21,11 @@ of the wrist-speed histogram to the original's), plus two checks of "lively but 
 
 and where the hands are: ``above_head_pct``, the share of frames with a wrist above the head
 joint of the same body (the person's own; for generated motion, the neutral body's), beside
-the person's on the same stretch (for a skeleton with a joint named ``Head``).
+the person's on the same stretch (for a skeleton with a joint named ``Head``); and how the arms
+behave in the stretch's pauses (as ``gesturegen evaluate-speech`` measures them: runs of at
+least 0.3 s more than 20 dB under the speech level): ``pause_ratio``, the summed wrist speed
+in pauses over that in speech, and ``pauses_to_rest_pct``, the share of the pauses longer
+than 1.5 s in which the arms come to rest (:mod:`.behaviour`; NaN without such a pause).
 """
 
 from __future__ import annotations
@@ -36,8 +40,10 @@ from ..models.crbm import history_windows
 from ..models.ranges import range_features
 from ..motion.kinematics import joint_positions
 from ..motion.types import Motion
+from . import behaviour as BH
 from . import metrics as M
 from .heldout import audio_span, clip_metrics, heldout_stretches, metric_bins, reference_histograms, style_options
+from .speech_only import pause_frames
 
 REFERENCE_CONDITIONS = ("original", "mismatched", "segment_selection")
 
@@ -45,6 +51,22 @@ REFERENCE_CONDITIONS = ("original", "mismatched", "segment_selection")
 def _row(res: dict) -> dict:
     return {"r": res["sync_r"], "lag_s": res["sync_lag_s"], "speed_std_cm_s": res["speed_std_cm_s"],
             "hellinger_speed": res["hellinger_speed"]}
+
+
+def pause_behaviour(wrists: np.ndarray, pause: np.ndarray, *, fps: float, rest_height: float | None) -> dict:
+    """``pause_ratio`` and ``pauses_to_rest_pct`` (module docstring) of wrist positions
+    (F, 2, 3) over the pause frames ``pause`` (F,) of their speech."""
+    n = min(wrists.shape[0], pause.size)
+    share, _ = BH.pauses_coming_to_rest(wrists[:n], pause[:n], fps=fps, rest_height=rest_height)
+    return {"pause_ratio": BH.pause_speed_ratio(wrists[:n], pause[:n], fps=fps),
+            "pauses_to_rest_pct": 100 * share}
+
+
+def _mean_of(values) -> float:
+    """The mean of the finite values (NaN when none is)."""
+    v = np.asarray(list(values), dtype=np.float64)
+    v = v[np.isfinite(v)]
+    return float(v.mean()) if v.size else float("nan")
 
 
 def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_STEPS, smooth: bool = True,
@@ -86,13 +108,17 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_
         return {"out_of_range_pct": float(100 * np.mean(excess > 0)),
                 "max_excess_pct": float(100 * max(excess.max(), 0.0))}
 
+    rest_height = corpus.arm_space.rest_height
+    pauses = [pause_frames(st["pitch_hz"], st["intensity_db"], fps=fps) for st in stretches]
+
     def measure(pos, k: int, n: int) -> dict:
         st, kw = stretches[k], kws[k]
         ref = refs[k] if n == st["n_frames"] else reference_histograms(st["positions"]["original"][:n], **kw)
-        return _row(clip_metrics(pos, ref, st["intensity_db"][:n], noise_floor_db=st["noise_floor_db"], **kw))
+        return dict(_row(clip_metrics(pos, ref, st["intensity_db"][:n], noise_floor_db=st["noise_floor_db"], **kw)),
+                    **pause_behaviour(pos, pauses[k][:n], fps=fps, rest_height=rest_height))
 
     def mean(rows: list[dict]) -> dict:
-        return {name: float(np.mean([r[name] for r in rows])) for name in rows[0]}
+        return {name: _mean_of(r[name] for r in rows) for name in rows[0]}
 
     takes = [{"recording": st["recording"], "style": st.get("style"), "reference": {}, "seeds": []}
              for st in stretches]
@@ -107,8 +133,10 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_
         if rows:
             reference[c] = mean(rows)
     for k, st in enumerate(stretches):
+        takes[k]["long_pauses"] = len(BH.pause_runs(pauses[k], fps=fps, min_s=BH.LONG_PAUSE_S))
         found = _elsewhere_summary(st, lambda pos, head, k=k, n=st["n_frames"]: dict(measure(pos, k, n),
-                                                                                     **above_head(pos, head)), fps)
+                                                                                     **above_head(pos, head)),
+                                   fps, rest_height)
         if found:
             takes[k]["reference"]["elsewhere"] = found
     if takes and all("elsewhere" in t["reference"] for t in takes):
@@ -165,65 +193,81 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_
                          "above 0 dB) against the summed wrist speed, best lag within ±0.5 s"}
 
 
-def _elsewhere_summary(stretch: dict, measure, fps: float) -> dict | None:
+def _elsewhere_summary(stretch: dict, measure, fps: float, rest_height: float | None) -> dict | None:
     """The person elsewhere (:mod:`.heldout`) measured against ``stretch``: every window by
-    ``measure(wrist positions, head positions)``, and (``own_r``, where every window's own
-    speech is known) its synchrony with that speech; then per measure the median, the lowest
-    and the highest over the windows. None when the stretch has no such window."""
+    ``measure(wrist positions, head positions)``, and, where every window's own speech is
+    known, against that speech (``own_r``, its synchrony; ``own_pause_ratio`` and
+    ``own_pauses_to_rest_pct``, its pauses); then per measure the median, the lowest and the
+    highest over the windows that have it. None when the stretch has no such window."""
     rows, own = [], []
     n = stretch["n_frames"]
     for source in stretch.get("elsewhere") or []:
         pos, head, db = source["positions"], source["head_positions"], source["intensity_db"]
         for s in source["starts"]:
-            rows.append(measure(pos[s: s + n], None if head is None else head[s: s + n]))
+            wrists = pos[s: s + n]
+            rows.append(measure(wrists, None if head is None else head[s: s + n]))
             if db is not None:
-                window = db[s: s + n]
-                own.append(M.lagged_correlation(M.noise_floor_clip(window, floor_db=M.noise_floor_db(window)),
-                                                M.summed_wrist_speed(pos[s: s + n], fps=fps), fps=fps)["r"])
+                window, pitch = db[s: s + n], source["pitch_hz"][s: s + n]
+                sync = M.lagged_correlation(M.noise_floor_clip(window, floor_db=M.noise_floor_db(window)),
+                                            M.summed_wrist_speed(wrists, fps=fps), fps=fps)["r"]
+                paused = pause_behaviour(wrists, pause_frames(pitch, window, fps=fps), fps=fps,
+                                         rest_height=rest_height)
+                own.append({"own_r": sync, "own_pause_ratio": paused["pause_ratio"],
+                            "own_pauses_to_rest_pct": paused["pauses_to_rest_pct"]})
     if not rows:
         return None
+    if own and len(own) == len(rows):      # every window's own speech
+        rows = [dict(r, **o) for r, o in zip(rows, own)]
     names = [name for name in rows[0] if name != "lag_s"]
-    out = {"windows": len(rows), "frames": n,
-           "median": {name: float(np.median([r[name] for r in rows])) for name in names},
-           "min": {name: float(np.min([r[name] for r in rows])) for name in names},
-           "max": {name: float(np.max([r[name] for r in rows])) for name in names}}
-    if own and len(own) == len(rows):      # every window's own speech: their synchrony with it
-        out["median"]["own_r"], out["min"]["own_r"], out["max"]["own_r"] = (
-            float(np.median(own)), float(np.min(own)), float(np.max(own)))
+    out = {"windows": len(rows), "frames": n, "median": {}, "min": {}, "max": {}}
+    for name in names:
+        v = np.asarray([r[name] for r in rows], dtype=np.float64)
+        v = v[np.isfinite(v)]
+        if v.size:
+            out["median"][name], out["min"][name], out["max"][name] = (
+                float(np.median(v)), float(v.min()), float(v.max()))
     return out
 
 
-def _quality_rows(reference: dict, seeds: list[dict]) -> list[str]:
+def _quality_rows(reference: dict, seeds: list[dict], long_pauses: int | None = None) -> list[str]:
     lines = ["| motion | r (best lag) | lag s | wrist-speed std cm/s | Hellinger speed | outside range % "
-             "| max excess % | max accel / threshold | hand above head % |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "| max excess % | max accel / threshold | hand above head % | pause / speech speed | "
+             f"long pauses at rest %{'' if long_pauses is None else f' (of {long_pauses})'} |",
+             "|" + " --- |" * 11]
 
-    def head(r: dict) -> str:
-        return f"{r['above_head_pct']:.1f}" if "above_head_pct" in r else ""
+    def num(r: dict, name: str, digits: int) -> str:
+        v = r.get(name)
+        return "" if v is None else "n/a" if not np.isfinite(v) else f"{v:.{digits}f}"
+
+    def tail(r: dict) -> str:
+        return f"{num(r, 'above_head_pct', 1)} | {num(r, 'pause_ratio', 3)} | {num(r, 'pauses_to_rest_pct', 0)} |"
 
     for c, r in reference.items():
         if c == "elsewhere":
             continue
         rng = (f"{r['out_of_range_pct']:.1f} | {r['max_excess_pct']:.1f}" if "max_excess_pct" in r else " | ")
         lines.append(f"| {c} | {r['r']:.3f} | {r['lag_s']:+.2f} | {r['speed_std_cm_s']:.1f} | "
-                     f"{r['hellinger_speed']:.3f} | {rng} | | {head(r)} |")
+                     f"{r['hellinger_speed']:.3f} | {rng} | | {tail(r)}")
     if "elsewhere" in reference:
         e = reference["elsewhere"]
         lo, mid, hi = e["min"], e["median"], e["max"]
 
         def spread(name: str, digits: int) -> str:
+            if name not in mid:
+                return ""
             return f"{mid[name]:.{digits}f} ({lo[name]:.{digits}f} to {hi[name]:.{digits}f})"
 
         lines.append(f"| the person elsewhere, with this speech: median of {e['windows']} windows "
                      f"(lowest to highest) | {spread('r', 3)} | | {spread('speed_std_cm_s', 1)} | "
-                     f"{spread('hellinger_speed', 3)} | | | | "
-                     f"{spread('above_head_pct', 1) if 'above_head_pct' in mid else ''} |")
+                     f"{spread('hellinger_speed', 3)} | | | | {spread('above_head_pct', 1)} | "
+                     f"{spread('pause_ratio', 3)} | |")
         if "own_r" in mid:
-            lines.append(f"| the person elsewhere, with their own speech | {spread('own_r', 3)} | | | | | | | |")
+            lines.append(f"| the person elsewhere, with their own speech | {spread('own_r', 3)} | | | | | | | | "
+                         f"{spread('own_pause_ratio', 3)} | {spread('own_pauses_to_rest_pct', 0)} |")
     for r in seeds:
         lines.append(f"| generated, seed {r['seed']} | {r['r']:.3f} | {r['lag_s']:+.2f} | {r['speed_std_cm_s']:.1f} | "
                      f"{r['hellinger_speed']:.3f} | {r['out_of_range_pct']:.1f} | {r['max_excess_pct']:.1f} | "
-                     f"{r['max_accel_ratio']:.2f} | {head(r)} |")
+                     f"{r['max_accel_ratio']:.2f} | {tail(r)}")
     return lines
 
 
@@ -232,11 +276,11 @@ def format_quality(q: dict) -> str:
     when there are several)."""
     takes = q.get("takes") or []
     if len(takes) <= 1:
-        return "\n".join(_quality_rows(q["reference"], q["seeds"]))
+        return "\n".join(_quality_rows(q["reference"], q["seeds"], takes[0].get("long_pauses") if takes else None))
     parts = []
     for t in takes:
         parts.append(f"Held-out {t['recording']} (style {t['style']}):\n")
-        parts.append("\n".join(_quality_rows(t["reference"], t["seeds"])) + "\n")
+        parts.append("\n".join(_quality_rows(t["reference"], t["seeds"], t.get("long_pauses"))) + "\n")
     parts.append(f"Mean over the {len(takes)} held-out takes:\n")
     parts.append("\n".join(_quality_rows(q["reference"], q["seeds"])))
     return "\n".join(parts)
