@@ -5,7 +5,7 @@
         [--holdout-s 20] [--representation expmap|euler] [--threshold-cm X] [--train-seeds 0 1]
         [--gen-seeds 3] [--config CFG.toml] [--set KEY=VALUE ...] [--fps 30] [--style-model STYLE ...]
         [--calibrate-emphasis] [--emphasis-scales S ...] [--max-excess PCT]
-        [--variance-gains G ...] [--without-limit] [--json OUT.json]
+        [--variance-gains G ...] [--without-limit] [--shared-rest] [--json OUT.json]
 
 Per fold (:mod:`gesturegen.evaluation.folds`): ``prepare`` with the fold's validation blocks
 held out (one per take with speech; a mirror's pieces at the same times never train), the
@@ -37,20 +37,21 @@ COLUMNS = ("r", "r_min", "std_pct", "hellinger", "max_excess_pct", "max_accel_ra
 
 def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, style_models=(),
              calibrate: bool = False, calibrate_kw: dict | None = None, variance_gains=(),
-             unlimited: bool = False) -> list[dict]:
+             unlimited: bool = False, shared_rest: bool = False) -> list[dict]:
     """The fold's rows: the model trained on the fold's corpus; with ``calibrate`` the same
     model with its emphasis strength calibrated per style on the fold's training speech
     (:func:`gesturegen.evaluation.calibration.calibrate_emphasis`); for each of
     ``variance_gains`` the same model with its variance compensation calibrated on that speech
     with that largest gain (:func:`~gesturegen.evaluation.calibration.calibrate_variance`),
-    then its emphasis strength (as ``gesturegen train`` does); with ``unlimited`` the model (and
+    then its pause pose per style and its emphasis strength (as ``gesturegen train`` does; with
+    ``shared_rest`` also without the pause poses); with ``unlimited`` the model (and
     with ``calibrate`` the model calibrated) without the soft limit to the training range; and
     with ``style_models``
     (styles) the same model with, for each, a model trained on that style's pieces alone
     (prepared in the same way) attached: how generation then makes those styles. Every row's
     one-step columns are the shared model's bottom layer (a style model's own is not measured)."""
     from gesturegen.data.prepare import prepare
-    from gesturegen.evaluation.calibration import calibrate_emphasis, calibrate_variance
+    from gesturegen.evaluation.calibration import calibrate_emphasis, calibrate_pause_pose, calibrate_variance
     from gesturegen.evaluation.quality import holdout_quality, one_step_prediction
     from gesturegen.models import train
 
@@ -68,11 +69,14 @@ def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, st
     o = one_step_prediction(corpus, model)
     out = [_rows(fold, train_seed, "shared", holdout_quality(corpus, model, seeds=range(gen_seeds)), o, seconds)]
 
-    def calibrated_row(base, name: str, gain: float | None = None) -> dict:
+    def calibrated_row(base, name: str, gain: float | None = None, pause_pose: bool = False) -> dict:
         """``base`` with its emphasis calibrated on the fold's training speech (with ``gain``,
-        its pose spread up to that gain first), measured."""
+        its pose spread up to that gain first; with ``pause_pose``, each style's pause pose
+        next, as ``gesturegen train`` does), measured."""
         t0 = time.perf_counter()
         widened, variance_report = (base, None) if gain is None else calibrate_variance(corpus, base, max_gain=gain)
+        if pause_pose:
+            widened, _ = calibrate_pause_pose(corpus, widened)
         calibrated, report = calibrate_emphasis(corpus, widened, **(calibrate_kw or {}))
         took = time.perf_counter() - t0
         row = _rows(fold, train_seed, name, holdout_quality(corpus, calibrated, seeds=range(gen_seeds)), o,
@@ -91,7 +95,9 @@ def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, st
         if calibrate:
             out.append(calibrated_row(free, "calibrated, no limit"))
     for gain in variance_gains:
-        out.append(calibrated_row(model, f"variance <= {gain:g}, calibrated", float(gain)))
+        out.append(calibrated_row(model, f"variance <= {gain:g}, calibrated", float(gain), pause_pose=True))
+        if shared_rest:
+            out.append(calibrated_row(model, f"variance <= {gain:g}, calibrated, shared rest pose", float(gain)))
     if style_models:
         combined = model
         for style in style_models:
@@ -229,6 +235,9 @@ def main(argv=None) -> int:
     ap.add_argument("--without-limit", action="store_true",
                     help="also measure the model (and with --calibrate-emphasis the calibrated model) without "
                          "the soft limit to the training range")
+    ap.add_argument("--shared-rest", action="store_true",
+                    help="with --variance-gains, also measure the calibrated model without the pause pose per "
+                         "style (every style resting in the corpus's one rest pose)")
     ap.add_argument("--json", type=Path, default=None, help="write the rows and settings here")
     args = ap.parse_args(argv)
     calibrate_kw = {k: v for k, v in (("scales", args.emphasis_scales), ("max_excess_pct", args.max_excess))
@@ -246,7 +255,7 @@ def main(argv=None) -> int:
                 got = run_fold(fold, cfg=cfg, train_seed=seed, gen_seeds=args.gen_seeds, prepare_kw=prepare_kw,
                                style_models=tuple(args.style_models), calibrate=args.calibrate_emphasis,
                                calibrate_kw=calibrate_kw, variance_gains=tuple(args.variance_gains),
-                               unlimited=args.without_limit)
+                               unlimited=args.without_limit, shared_rest=args.shared_rest)
                 rows.extend(got)
                 blocks = ", ".join(f"{name} {a:.1f}-{b:.1f} s" for name, (a, b) in fold.blocks.items())
                 for row in got:

@@ -129,7 +129,7 @@ def test_the_scaling_is_kept_in_the_model_folder(model, wav, tmp_path, capsys):
     scaled = model.with_variance_scaling({"Neutral": s})
     scaled.save(tmp_path / "m")
     meta = json.loads((tmp_path / "m" / "model.json").read_text())
-    assert meta["format_version"] == 4 and list(meta["variance_scaling"]) == ["Neutral"]
+    assert meta["format_version"] == 5 and list(meta["variance_scaling"]) == ["Neutral"]
     back = GestureModel.load(tmp_path / "m")
     np.testing.assert_array_equal(back.variance_scaling["Neutral"].gain, s.gain)
     np.testing.assert_array_equal(generate(back, wav, seed=1).values, generate(scaled, wav, seed=1).values)

@@ -31,9 +31,10 @@ def register(sub) -> None:
                         "prepared from them); it generates that style, the model trained here the "
                         "others (repeatable, one per style)")
     p.add_argument("--no-calibrate", action="store_true",
-                   help="calibrate neither the spread of each style's poses nor its emphasis strength on the "
-                        "training speech (gesturegen.evaluation.calibration): the model's poses as they "
-                        "come, every emphasis strength 1")
+                   help="calibrate neither the spread of each style's poses, nor the pose it settles in during "
+                        "long pauses, nor its emphasis strength on the training speech "
+                        "(gesturegen.evaluation.calibration): the model's poses as they come, every style "
+                        "resting in the corpus's rest pose, every emphasis strength 1")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in MODEL.ckpt")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -78,11 +79,16 @@ def run(args) -> int:
 
         model, reports = calibrate(corpus, model)
         model.training["variance_calibration"] = reports["variance"]
+        model.training["pause_pose_calibration"] = reports["pause_pose"]
         model.training["emphasis_calibration"] = report = reports["emphasis"]
         spread = ", ".join(f"{st} x{min(got['gain']):.2f}-{max(got['gain']):.2f} (median "
                            f"{float(np.median(got['gain'])):.2f})" for st, got in reports["variance"]["styles"].items())
         if spread:
             print(f"pose spread calibrated on the training speech: {spread}")
+        held = ", ".join(f"{st} with the higher wrist at {got['higher_wrist']:.0f}"
+                         for st, got in reports["pause_pose"]["styles"].items() if "higher_wrist" in got)
+        if held:
+            print(f"pause pose learned from the training speech's long pauses: {held}")
         chosen = ", ".join(f"{st} x{got['chosen']:g}" for st, got in report["styles"].items())
         if chosen:
             print(f"emphasis strength calibrated on the training speech: {chosen}")

@@ -1,6 +1,15 @@
 """What generation adds to a trained model, calibrated per style on its own training speech:
-the spread of the style's poses (:func:`calibrate_variance`) and the strength of its strokes
+the spread of the style's poses (:func:`calibrate_variance`), the pose its arms settle in
+during long pauses (:func:`calibrate_pause_pose`) and the strength of its strokes
 (:func:`calibrate_emphasis`), in that order.
+
+**Pause pose.** People of one style lower their hands in a long pause; of another, hold
+them up (in ZEGGS 067, a presenter's Speech style, the higher wrist stays at 127-168 cm in
+every pause of 1.5 s or more, where the Neutral style's hangs at 91-111 cm). One rest pose
+for all styles, the corpus's (the median pose of its frames with the wrists hanging and still),
+would lower every style's hands. :func:`calibrate_pause_pose` gives each style the median
+pose of its own training motion in its long pauses, from 1 s in, where the rest stage then
+takes the arms (:mod:`gesturegen.generation.pauses`).
 
 **Pose spread.** The model's output spreads less than the poses it learned from (a model
 trained to predict the next frame regresses towards the mean).
@@ -28,15 +37,19 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..audio.prosody import extract_prosody
 from ..defaults import GIBBS_STEPS
 from ..generation.generate import generate_features
 from ..models.variance import VarianceScaling
 from . import metrics as M
-from .heldout import audio_span
+from .behaviour import LONG_PAUSE_S, REST_AFTER_S, pause_runs
+from .heldout import audio_span, prosody_config
 from .quality import training_check, training_reference
+from .speech_only import pause_frames
 
-__all__ = ["EMPHASIS_SCALES", "CALIBRATION_SEEDS", "MAX_EXCESS_PCT", "MAX_VARIANCE_GAIN", "calibrate",
-           "calibrate_emphasis", "calibrate_variance", "format_calibration", "format_variance"]
+__all__ = ["EMPHASIS_SCALES", "CALIBRATION_SEEDS", "MAX_EXCESS_PCT", "MAX_VARIANCE_GAIN", "PAUSE_POSE_MIN_S",
+           "calibrate", "calibrate_emphasis", "calibrate_pause_pose", "calibrate_variance", "format_calibration",
+           "format_pause_pose", "format_variance"]
 
 # The scales tried, from a little softer than the emphasis stage's own gains to 60 % stronger.
 # Chosen on validation folds (docs/model-selection.md, "Emphasis strength per style", "Pose
@@ -117,14 +130,79 @@ def calibrate_variance(corpus, model, *, seeds=CALIBRATION_SEEDS, max_gain: floa
     return out, report
 
 
+# A style needs this much of its motion in long pauses (from 1 s in) for a pause pose of its own.
+PAUSE_POSE_MIN_S = 1.0
+
+
+def calibrate_pause_pose(corpus, model, *, min_s: float = PAUSE_POSE_MIN_S):
+    """Give each style the pose its person settles in during long pauses (module docstring).
+
+    For every style with training speech in ``corpus``: the pauses of that speech as
+    ``gesturegen evaluate-speech`` finds them (:func:`~gesturegen.evaluation.speech_only.pause_frames`),
+    those of at least ``LONG_PAUSE_S``, and in them the frames from ``REST_AFTER_S`` on; their
+    median arm features, decoded to degrees, are the style's pause pose
+    (:meth:`~gesturegen.models.GestureModel.with_pause_pose`). A style with fewer than
+    ``min_s`` seconds of such frames keeps the shared rest pose.
+
+    Returns
+    -------
+    (model, report)
+        A copy of ``model`` with the poses, and per style the long pauses, the frames, and
+        the higher wrist's height in the pose and in the shared rest pose.
+    """
+    fps = float(corpus.fps)
+    recs = {r.stem: r for r in corpus.recordings}
+    pcfg = prosody_config(corpus)
+    space = corpus.arm_space
+    skip = int(round(REST_AFTER_S * fps))
+    cache: dict = {}
+    report: dict = {"min_s": float(min_s), "styles": {}}
+    out = model
+    for style in model.styles:
+        segs = [s for s in corpus.train_segments(paired=True) if recs[s.recording].style == style]
+        if not segs:
+            continue
+        held, n_pauses = [], 0
+        for seg in segs:
+            clip, sr = audio_span(recs[seg.recording], seg.start_frame, seg.n_frames, fps, cache=cache)
+            pros = extract_prosody(clip, sr=sr, fps=fps, config=pcfg, n_frames=seg.n_frames)
+            for a, b in pause_runs(pause_frames(pros.pitch_hz, pros.intensity_db, fps=fps), fps=fps,
+                                   min_s=LONG_PAUSE_S):
+                n_pauses += 1
+                held.append(seg.motion[a + skip: b])
+        frames = int(sum(h.shape[0] for h in held))
+        entry = {"long_pauses": n_pauses, "frames": frames}
+        if frames >= min_s * fps:
+            pose = space.codec.decode(np.median(np.concatenate(held), axis=0)[None],
+                                      reference_deg=space.neutral_arms)[0]
+            out = _in_style_model(out, style, lambda m, p=pose, st=style: m.with_pause_pose({st: p}))
+            entry["higher_wrist"] = out.for_style(style)._higher_wrist(pose)
+        report["styles"][style] = entry
+    if space.rest_arms is not None:
+        report["rest_higher_wrist"] = model._higher_wrist(space.rest_arms)
+    return out, report
+
+
+def format_pause_pose(report: dict) -> str:
+    """:func:`calibrate_pause_pose`'s report, one line per style."""
+    rest = report.get("rest_higher_wrist")
+    lines = []
+    for style, got in report["styles"].items():
+        where = (f"settles with the higher wrist at {got['higher_wrist']:.0f}" if "higher_wrist" in got
+                 else "keeps the shared rest pose" + (f" (higher wrist at {rest:.0f})" if rest is not None else ""))
+        lines.append(f"{style}: {got['long_pauses']} long pauses, {got['frames']} frames from 1 s in; {where}")
+    return "\n".join(lines)
+
+
 def calibrate(corpus, model, *, seeds=CALIBRATION_SEEDS, gibbs_steps: int = GIBBS_STEPS):
     """What ``gesturegen train`` calibrates after training, in order: each style's pose spread
-    (:func:`calibrate_variance`), then, on the widened model, its emphasis strength
-    (:func:`calibrate_emphasis`). Returns the model and ``{"variance": ..., "emphasis": ...}``,
-    the two reports."""
+    (:func:`calibrate_variance`), its pause pose (:func:`calibrate_pause_pose`), then, on that
+    model, its emphasis strength (:func:`calibrate_emphasis`). Returns the model and
+    ``{"variance": ..., "pause_pose": ..., "emphasis": ...}``, the three reports."""
     model, variance = calibrate_variance(corpus, model, seeds=seeds, gibbs_steps=gibbs_steps)
+    model, pause_pose = calibrate_pause_pose(corpus, model)
     model, emphasis = calibrate_emphasis(corpus, model, seeds=seeds, gibbs_steps=gibbs_steps)
-    return model, {"variance": variance, "emphasis": emphasis}
+    return model, {"variance": variance, "pause_pose": pause_pose, "emphasis": emphasis}
 
 
 def format_variance(report: dict) -> str:

@@ -259,6 +259,7 @@ class Pauses:
     start_at_rest: bool = True     # the output blends in from rest (not when an initial pose is given)
     variance: VarianceScaling | None = None
     limit: FeatureRange | None = None
+    rest_pose: np.ndarray | None = None    # the style's pause pose (degrees); None: the arm space's rest pose
 
 
 def check_pauses(model, *, retime, rest, emphasis=True, initial_pose=None, style: str | None = None,
@@ -269,7 +270,8 @@ def check_pauses(model, *, retime, rest, emphasis=True, initial_pose=None, style
     from it, not from rest. The emphasis stage takes ``style``'s strength from the model
     (``model.emphasis_scale``), ``variance`` its global-variance compensation
     (``model.variance_scaling``; none where the style has none; the default style for None),
-    and ``limit`` its training range (``model.feature_range``; none for a model without one)."""
+    and ``limit`` its training range (``model.feature_range``; none for a model without one);
+    the rest stage brings the arms to the style's pause pose (``model.rest_pose(style)``)."""
     for name, v in (("retime", retime), ("rest", rest), ("emphasis", emphasis), ("variance", variance),
                     ("limit", limit)):
         if not (v is None or isinstance(v, (bool, np.bool_))):
@@ -284,7 +286,8 @@ def check_pauses(model, *, retime, rest, emphasis=True, initial_pose=None, style
                   emphasis=bool(emphasis) if emphasis is not None else True, start_at_rest=initial_pose is None,
                   emphasis_config=EmphasisConfig(scale=scale),
                   variance=model.variance_scaling.get(style) if variance in (None, True) else None,
-                  limit=model.feature_range if limit in (None, True) else None)
+                  limit=model.feature_range if limit in (None, True) else None,
+                  rest_pose=model.rest_pose(style) if has else None)
 
 
 def apply_pauses(model, arms: np.ndarray, pros: Prosody, pauses: Pauses) -> np.ndarray:
@@ -305,8 +308,13 @@ def apply_pauses(model, arms: np.ndarray, pros: Prosody, pauses: Pauses) -> np.n
         space = model.arm_space
         active = speech_activity(pitch_hz, intensity_db, fps=model.fps, config=pauses.rest_config, reference=ref)
         w = rest_weight(active, fps=model.fps, config=pauses.rest_config, start_at_rest=pauses.start_at_rest)
-        arms = blend_to_rest(arms, space.rest_arms, w, joints=space.joint_rotations)
+        arms = blend_to_rest(arms, _rest_of(pauses, space), w, joints=space.joint_rotations)
     return arms
+
+
+def _rest_of(pauses: Pauses, space) -> np.ndarray:
+    """The pose the rest stage blends to: the style's pause pose, else the shared rest pose."""
+    return space.rest_arms if pauses.rest_pose is None else pauses.rest_pose
 
 
 def check_smooth(smooth) -> bool | str:

@@ -403,7 +403,8 @@ class GestureStream:
             out, self._last_features = limit_arms(out, space.codec, p.limit, previous=self._last_features,
                                                   frame_by_frame=True)
         if p.rest:                        # the blend is frame by frame: all of this push's in one call
-            out = blend_to_rest(out, space.rest_arms, weights, joints=space.joint_rotations)
+            out = blend_to_rest(out, space.rest_arms if p.rest_pose is None else p.rest_pose, weights,
+                                joints=space.joint_rotations)
         if p.retime:                      # frames before the play position are not needed again
             drop = max(0, int(math.floor(self._retimer.position)) - self._decoded_start - 1)
             self._decoded = self._decoded[drop:]

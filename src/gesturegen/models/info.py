@@ -39,6 +39,12 @@ def format_model_info(info: dict) -> str:
         lines.append("variance    " + ", ".join(f"{st} x{g['min']:.2f}-{g['max']:.2f} (median {g['median']:.2f})"
                                                for st, g in info["variance_gain"].items())
                      + " (spread of the poses per style, calibrated on the training speech)")
+    if info.get("pause_pose"):
+        rest = info.get("rest_higher_wrist")
+        lines.append("pauses      " + ", ".join(f"{st} settles with the higher wrist at {p['higher_wrist']:.0f}"
+                                                for st, p in info["pause_pose"].items())
+                     + (f" (the shared rest pose: {rest:.0f})" if rest is not None else "")
+                     + "; learned from the style's long pauses in the training speech")
     if info.get("range_limit"):
         lines.append(f"range       kept: no arm feature goes more than {100 * LIMIT_MARGIN:g} % of its training range "
                      "beyond it")

@@ -48,9 +48,10 @@ from .ranges import FeatureRange
 from .variance import VarianceScaling
 
 FORMAT = "gesturegen-model"
-FORMAT_VERSION = 4        # 2: the arm space and label layout as objects, styles, per-frame pool styles;
-#                           3: style models, emphasis scales; 4: variance scaling per style, feature range
-READABLE_VERSIONS = (1, 2, 3, 4)
+FORMAT_VERSION = 5        # 2: the arm space and label layout as objects, styles, per-frame pool styles;
+#                           3: style models, emphasis scales; 4: variance scaling per style, feature range;
+#                           5: pause pose per style
+READABLE_VERSIONS = (1, 2, 3, 4, 5)
 _STYLE_PREFIX = "style{}."
 _POOL_ARRAYS = ("correlations", "prosody", "pool_style")
 
@@ -116,6 +117,11 @@ class GestureModel(ArmSpaceFields):
         The lowest and highest value of each arm feature over the training motion
         (:mod:`gesturegen.models.ranges`): generation keeps the arms inside it. None (a model
         written before it was kept): no limit.
+    pause_pose : Mapping[str, np.ndarray]
+        For some of :attr:`styles`, the pose (arm channels, degrees) the arms settle in during
+        that style's long pauses, where the arm space's shared rest pose is used otherwise
+        (calibrated on the training speech:
+        :func:`gesturegen.evaluation.calibration.calibrate_pause_pose`).
     """
 
     def __init__(self, stack: HFCRBM, *, fps: float, arm_space: ArmSpace, label_layout: LabelLayout,
@@ -125,7 +131,8 @@ class GestureModel(ArmSpaceFields):
                  style_models: Mapping[str, GestureModel] | None = None,
                  emphasis_scale: Mapping[str, float] | None = None,
                  variance_scaling: Mapping[str, VarianceScaling] | None = None,
-                 feature_range: FeatureRange | None = None):
+                 feature_range: FeatureRange | None = None,
+                 pause_pose: Mapping[str, np.ndarray] | None = None):
         self.stack = stack
         self.fps = float(fps)
         self.arm_space = arm_space
@@ -167,6 +174,7 @@ class GestureModel(ArmSpaceFields):
         self.emphasis_scale = self._checked_scales(emphasis_scale or {})
         self.variance_scaling = self._checked_variance(variance_scaling or {})
         self.feature_range = self._checked_range(feature_range)
+        self.pause_pose = self._checked_poses(pause_pose or {})
 
     @classmethod
     def from_corpus(cls, stack: HFCRBM, corpus, *, train_config: dict | None = None,
@@ -284,6 +292,34 @@ class GestureModel(ArmSpaceFields):
         out.feature_range = self._checked_range(bounds)
         return out
 
+    def with_pause_pose(self, poses: Mapping[str, np.ndarray | None]) -> GestureModel:
+        """A copy of this model whose arms settle in ``poses[style]`` (arm channels, degrees)
+        during that style's pauses (None: the shared rest pose again), the other styles keeping
+        theirs. ConfigError for an unknown style or a pose of another number of channels."""
+        out = copy.copy(self)
+        merged = {**self.pause_pose, **dict(poses)}
+        out.pause_pose = self._checked_poses({k: v for k, v in merged.items() if v is not None})
+        return out
+
+    def rest_pose(self, style: str | None = None) -> np.ndarray | None:
+        """The pose (arm channels, degrees) ``style``'s arms come to in pauses: its own pause
+        pose, else the arm space's rest pose (None for a model without one)."""
+        own = self.pause_pose.get(self.resolve_style(style))
+        return own if own is not None else self.arm_space.rest_arms
+
+    def _checked_poses(self, poses: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        out = {}
+        n = len(self.arm_space.channel_index)
+        for style, v in dict(poses).items():
+            if style not in self.styles:
+                raise ConfigError("pause_pose", unknown_style_message(style, self.styles))
+            a = np.asarray(v, dtype=np.float64)
+            if a.shape != (n,) or not np.all(np.isfinite(a)):
+                raise ConfigError("pause_pose", f"the pose of {style!r} must be {n} finite arm channels (degrees), "
+                                                f"got shape {a.shape}")
+            out[str(style)] = a
+        return out
+
     def _checked_range(self, bounds) -> FeatureRange | None:
         return None if bounds is None else self._per_feature("feature_range", bounds, FeatureRange, "it")
 
@@ -387,11 +423,22 @@ class GestureModel(ArmSpaceFields):
                 "training_seconds": self.training.get("seconds"), "training_seed": self.training.get("seed"),
                 "emphasis_scale": dict(sorted(self.emphasis_scale.items())),
                 "range_limit": self.feature_range is not None,
+                "pause_pose": {st: {"higher_wrist": self._higher_wrist(v)}
+                               for st, v in sorted(self.pause_pose.items())},
+                "rest_higher_wrist": (None if self.arm_space.rest_arms is None
+                                      else self._higher_wrist(self.arm_space.rest_arms)),
                 "variance_gain": {st: {"min": float(v.gain.min()), "median": float(np.median(v.gain)),
                                        "max": float(v.gain.max())}
                                   for st, v in sorted(self.variance_scaling.items())},
                 "style_models": {st: {k: v for k, v in m.describe().items() if k != "style_models"}
                                  for st, m in sorted(self.style_models.items())}}
+
+    def _higher_wrist(self, arms: np.ndarray) -> float:
+        """The height (up axis Y, file units) of the higher wrist in the pose ``arms`` (C,)."""
+        from ..motion.kinematics import joint_positions
+
+        pos = joint_positions(self.skeleton, self.arm_space.merge(np.asarray(arms)[None]), list(self.wrist_joints))
+        return float(pos[0, :, 1].max())
 
     def __repr__(self) -> str:
         c, f = self.stack.crbm, self.stack.fcrbm
@@ -432,14 +479,15 @@ class GestureModel(ArmSpaceFields):
             "training": self.training, "emphasis_scale": self.emphasis_scale,
             "variance_scaling": {st: v.to_dict() for st, v in sorted(self.variance_scaling.items())},
             "feature_range": None if self.feature_range is None else self.feature_range.to_dict(),
+            "pause_pose": {st: [float(x) for x in v] for st, v in sorted(self.pause_pose.items())},
             "shapes": {k: list(np.shape(v)) for k, v in arrays.items()},
         }
         return meta, arrays
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> GestureModel:
-        """Read a model folder written by :meth:`save` (format version 4), or by a gesturegen
-        writing version 1, 2 or 3 (no pickle); ModelError when it is not one."""
+        """Read a model folder written by :meth:`save` (format version 5), or by a gesturegen
+        writing version 1, 2, 3 or 4 (no pickle); ModelError when it is not one."""
         meta, arrays = read_folder(path, "model", fmt=FORMAT, version=READABLE_VERSIONS, error=ModelError,
                                    what="model", remedy="train the model again with this gesturegen "
                                                         "(`gesturegen train CORPUS -o MODEL`)")
@@ -495,11 +543,21 @@ class GestureModel(ArmSpaceFields):
                        version=meta.get("version"), emphasis_scale=meta.get("emphasis_scale"),
                        variance_scaling=_variance_from_meta(meta.get("variance_scaling")),
                        feature_range=(None if meta.get("feature_range") is None
-                                      else FeatureRange.from_dict(meta["feature_range"])))
+                                      else FeatureRange.from_dict(meta["feature_range"])),
+                       pause_pose=_poses_from_meta(meta.get("pause_pose")))
         except ConfigError as exc:
             raise ModelError(Path(path) / "model.json", exc.message) from None
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelError(path, f"model files are inconsistent ({exc}); train the model again") from None
+
+
+def _poses_from_meta(entry) -> dict[str, np.ndarray]:
+    """model.json's ``pause_pose`` (absent before format 5): style -> arm channels, degrees."""
+    if entry is None:
+        return {}
+    if not isinstance(entry, dict) or not all(isinstance(v, list) for v in entry.values()):
+        raise ConfigError("pause_pose", "expected an object of styles, each a list of degrees")
+    return {str(style): np.asarray(v, dtype=np.float64) for style, v in entry.items()}
 
 
 def _variance_from_meta(entry) -> dict[str, VarianceScaling]:
