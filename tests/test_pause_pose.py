@@ -15,7 +15,7 @@ from gesturegen.evaluation.calibration import calibrate_pause_pose, format_pause
 from gesturegen.generation import generate, stream_motion
 from gesturegen.models import GestureModel, train
 
-SPEECH = [(1.0, 4.0), (7.0, 11.5)]          # a 3 s pause between the two phrases
+SPEECH = [(1.0, 4.0), (8.0, 11.5)]          # a 4 s pause between the two phrases
 HOLDER, LOWERER = "067_Speech_2_x_1_0", "001_Neutral_0_x_1_0"
 RAISED_DEG = -120.0                          # RightArm.Zrotation with the arm raised to the side
 

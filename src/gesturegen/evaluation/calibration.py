@@ -131,7 +131,9 @@ def calibrate_variance(corpus, model, *, seeds=CALIBRATION_SEEDS, max_gain: floa
 
 
 # A style needs this much of its motion in long pauses (from 1 s in) for a pause pose of its own.
-PAUSE_POSE_MIN_S = 1.0
+# Chosen on validation folds (docs/model-selection.md, "Pause pose per style"): at 1 s, one fold's
+# Speech pose came from the last second of one pause, where the person was lowering the hands.
+PAUSE_POSE_MIN_S = 2.0
 
 
 def calibrate_pause_pose(corpus, model, *, min_s: float = PAUSE_POSE_MIN_S):
