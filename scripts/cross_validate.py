@@ -43,15 +43,20 @@ def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, st
     (:func:`gesturegen.evaluation.calibration.calibrate_emphasis`); for each of
     ``variance_gains`` the same model with its variance compensation calibrated on that speech
     with that largest gain (:func:`~gesturegen.evaluation.calibration.calibrate_variance`),
-    then its pause pose per style and its emphasis strength (as ``gesturegen train`` does; with
-    ``shared_rest`` also without the pause poses); with ``unlimited`` the model (and
+    then its pause pose and pace per style and its emphasis strength (as ``gesturegen train``
+    does; with ``shared_rest`` also without them); with ``unlimited`` the model (and
     with ``calibrate`` the model calibrated) without the soft limit to the training range; and
     with ``style_models``
     (styles) the same model with, for each, a model trained on that style's pieces alone
     (prepared in the same way) attached: how generation then makes those styles. Every row's
     one-step columns are the shared model's bottom layer (a style model's own is not measured)."""
     from gesturegen.data.prepare import prepare
-    from gesturegen.evaluation.calibration import calibrate_emphasis, calibrate_pause_pose, calibrate_variance
+    from gesturegen.evaluation.calibration import (
+        calibrate_emphasis,
+        calibrate_pause_pace,
+        calibrate_pause_pose,
+        calibrate_variance,
+    )
     from gesturegen.evaluation.quality import holdout_quality, one_step_prediction
     from gesturegen.models import train
 
@@ -71,12 +76,13 @@ def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, st
 
     def calibrated_row(base, name: str, gain: float | None = None, pause_pose: bool = False) -> dict:
         """``base`` with its emphasis calibrated on the fold's training speech (with ``gain``,
-        its pose spread up to that gain first; with ``pause_pose``, each style's pause pose
-        next, as ``gesturegen train`` does), measured."""
+        its pose spread up to that gain first; with ``pause_pose``, each style's pause pose and
+        pace next, as ``gesturegen train`` does), measured."""
         t0 = time.perf_counter()
         widened, variance_report = (base, None) if gain is None else calibrate_variance(corpus, base, max_gain=gain)
         if pause_pose:
             widened, _ = calibrate_pause_pose(corpus, widened)
+            widened, _ = calibrate_pause_pace(corpus, widened)
         calibrated, report = calibrate_emphasis(corpus, widened, **(calibrate_kw or {}))
         took = time.perf_counter() - t0
         row = _rows(fold, train_seed, name, holdout_quality(corpus, calibrated, seeds=range(gen_seeds)), o,
@@ -236,8 +242,8 @@ def main(argv=None) -> int:
                     help="also measure the model (and with --calibrate-emphasis the calibrated model) without "
                          "the soft limit to the training range")
     ap.add_argument("--shared-rest", action="store_true",
-                    help="with --variance-gains, also measure the calibrated model without the pause pose per "
-                         "style (every style resting in the corpus's one rest pose)")
+                    help="with --variance-gains, also measure the calibrated model without the pause pose and "
+                         "pace per style (every style resting in the corpus's one rest pose, at one pace)")
     ap.add_argument("--json", type=Path, default=None, help="write the rows and settings here")
     args = ap.parse_args(argv)
     calibrate_kw = {k: v for k, v in (("scales", args.emphasis_scales), ("max_excess_pct", args.max_excess))

@@ -19,11 +19,12 @@ bottom layer's one-step prediction against repeating the last frame. Both are pr
 stored in the model's ``model.json`` (``training.holdout_quality``,
 ``training.holdout_one_step_mse``) so the shipped numbers travel with the weights.
 
-Between training and the held-out table, each style's pose spread, its pause pose and then
-its emphasis strength are calibrated on the training speech
+Between training and the held-out table, each style's pose spread, its pause pose and pace
+and then its emphasis strength are calibrated on the training speech
 (:func:`gesturegen.evaluation.calibration.calibrate`, as ``gesturegen train`` does;
 ``--no-calibrate``: not; the tables go to ``training.variance_calibration``,
-``training.pause_pose_calibration`` and ``training.emphasis_calibration``).
+``training.pause_pose_calibration``, ``training.pause_pace_calibration`` and
+``training.emphasis_calibration``).
 
 ``--style-model STYLE`` (repeatable; none by default) also prepares a corpus of that style's
 takes alone, in the same way, trains a model on it, and attaches it
@@ -65,7 +66,13 @@ RESTARTS = 1
 
 def main(argv=None) -> int:
     from gesturegen.data.prepare import prepare, summary_table
-    from gesturegen.evaluation.calibration import calibrate, format_calibration, format_pause_pose, format_variance
+    from gesturegen.evaluation.calibration import (
+        calibrate,
+        format_calibration,
+        format_pause_pace,
+        format_pause_pose,
+        format_variance,
+    )
     from gesturegen.evaluation.quality import format_one_step, format_quality, holdout_quality, one_step_prediction
     from gesturegen.evaluation.restarts import train_restarts
     from gesturegen.models import load_config, train
@@ -142,6 +149,7 @@ def main(argv=None) -> int:
             calibration["seconds"] = time.perf_counter() - t1
             model.training["variance_calibration"] = variance = reports["variance"]
             model.training["pause_pose_calibration"] = pause_pose = reports["pause_pose"]
+            model.training["pause_pace_calibration"] = pause_pace = reports["pause_pace"]
             model.training["emphasis_calibration"] = calibration
         quality = holdout_quality(corpus, model, seeds=QUALITY_SEEDS)
         one_step = one_step_prediction(corpus, model)
@@ -169,6 +177,8 @@ def main(argv=None) -> int:
         print(format_variance(variance))
         print("pause pose per style, from the training speech's long pauses:")
         print(format_pause_pose(pause_pose))
+        print("pause pace per style (the retiming's rate in quiet frames), calibrated on the training speech:")
+        print(format_pause_pace(pause_pace))
         print(f"emphasis strength per style, calibrated on the training speech (both: {calibration['seconds']:.0f} s):")
         print(format_calibration(calibration))
     print(f"one-step prediction MSE (normalised units, order {one_step['order']}):")

@@ -113,3 +113,37 @@ def _info(path) -> str:
     from gesturegen.models.info import format_model_info, model_info
 
     return format_model_info(model_info(path))
+
+
+def test_pause_pace_follows_how_much_the_person_slows_in_pauses(styles):
+    """The holder's arms wiggle through the pause as in speech, the lowerer's hang still, and
+    the person's ratios say so; a faster pace moves the holder's generated arms more in the
+    pauses; each chosen pace is the grid's nearest to the person's ratio. (The tiny model
+    hardly moves in speech, so its ratios are far above any person's: only their order and
+    the choice are checked.)"""
+    from gesturegen.evaluation.calibration import calibrate_pause_pace, format_pause_pace
+    from gesturegen.generation.generate import check_pauses
+
+    corpus, _, posed, _ = styles
+    paced, report = calibrate_pause_pace(corpus, posed, paces=(0.3, 0.6, 1.0), seeds=(0,))
+    speech, neutral = report["styles"]["Speech"], report["styles"]["Neutral"]
+    assert speech["person_pause_ratio"] > 2 * neutral["person_pause_ratio"]
+    ratios = [r["pause_ratio"] for r in speech["rows"]]
+    assert ratios == sorted(ratios) and ratios[-1] > 1.2 * ratios[0]
+    for got in (speech, neutral):
+        gap = {r["pace"]: abs(np.log(r["pause_ratio"] / got["person_pause_ratio"])) for r in got["rows"]}
+        assert gap[got["chosen"]] == min(gap.values())
+    assert "| Speech |" in format_pause_pace(report)
+    # generation reads the style's pace; the model files keep it
+    assert check_pauses(paced, retime=True, rest=None, style="Speech").retime_config.slow == paced.pause_pace["Speech"]
+    assert check_pauses(posed, retime=True, rest=None, style="Speech").retime_config.slow == 0.3
+    with pytest.raises(ConfigError, match=r"\(0, 1\]"):
+        paced.with_pause_pace({"Speech": 1.5})
+
+
+def test_the_pause_pace_travels_with_the_model(styles, tmp_path):
+    _, _, posed, _ = styles
+    paced = posed.with_pause_pace({"Speech": 0.7})
+    back = GestureModel.load(paced.save(tmp_path / "m"))
+    assert back.pause_pace == {"Speech": 0.7}
+    assert "pace        Speech x0.7 of real time in quiet frames" in _info(tmp_path / "m")

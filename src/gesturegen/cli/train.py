@@ -32,9 +32,10 @@ def register(sub) -> None:
                         "others (repeatable, one per style)")
     p.add_argument("--no-calibrate", action="store_true",
                    help="calibrate neither the spread of each style's poses, nor the pose it settles in during "
-                        "long pauses, nor its emphasis strength on the training speech "
-                        "(gesturegen.evaluation.calibration): the model's poses as they come, every style "
-                        "resting in the corpus's rest pose, every emphasis strength 1")
+                        "long pauses, nor how much it slows in pauses, nor its emphasis strength on the "
+                        "training speech (gesturegen.evaluation.calibration): the model's poses as they come, "
+                        "every style resting in the corpus's rest pose at the default pace, every emphasis "
+                        "strength 1")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in MODEL.ckpt")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -80,6 +81,7 @@ def run(args) -> int:
         model, reports = calibrate(corpus, model)
         model.training["variance_calibration"] = reports["variance"]
         model.training["pause_pose_calibration"] = reports["pause_pose"]
+        model.training["pause_pace_calibration"] = reports["pause_pace"]
         model.training["emphasis_calibration"] = report = reports["emphasis"]
         spread = ", ".join(f"{st} x{min(got['gain']):.2f}-{max(got['gain']):.2f} (median "
                            f"{float(np.median(got['gain'])):.2f})" for st, got in reports["variance"]["styles"].items())
@@ -89,6 +91,9 @@ def run(args) -> int:
                          for st, got in reports["pause_pose"]["styles"].items() if "higher_wrist" in got)
         if held:
             print(f"pause pose learned from the training speech's long pauses: {held}")
+        paces = ", ".join(f"{st} x{got['chosen']:g}" for st, got in reports["pause_pace"]["styles"].items())
+        if paces:
+            print(f"pause pace calibrated on the training speech: {paces}")
         chosen = ", ".join(f"{st} x{got['chosen']:g}" for st, got in report["styles"].items())
         if chosen:
             print(f"emphasis strength calibrated on the training speech: {chosen}")

@@ -1,7 +1,15 @@
 """What generation adds to a trained model, calibrated per style on its own training speech:
 the spread of the style's poses (:func:`calibrate_variance`), the pose its arms settle in
-during long pauses (:func:`calibrate_pause_pose`) and the strength of its strokes
-(:func:`calibrate_emphasis`), in that order.
+during long pauses (:func:`calibrate_pause_pose`), how much the motion slows in its pauses
+(:func:`calibrate_pause_pace`) and the strength of its strokes (:func:`calibrate_emphasis`),
+in that order.
+
+**Pause pace.** The retiming plays the motion at a fixed share of real time in quiet frames
+(0.3 by default). People of one style slow in pauses more than those of another: in ZEGGS
+the Neutral-style person's wrists move at 0.15-0.2 of their speech speed in pauses, the
+Speech-style person's at 0.4-0.6. :func:`calibrate_pause_pace` gives each style the rate,
+of a grid, whose motion on the style's training speech slows in the pauses as much as the
+person's does there (the pause/speech speed ratio, as ``gesturegen evaluate-speech`` measures it).
 
 **Pause pose.** People of one style lower their hands in a long pause; of another, hold
 them up (in ZEGGS 067, a presenter's Speech style, the higher wrist stays at 127-168 cm in
@@ -39,17 +47,17 @@ import numpy as np
 
 from ..audio.prosody import extract_prosody
 from ..defaults import GIBBS_STEPS
-from ..generation.generate import generate_features
+from ..generation.generate import generate_features, generator_for
 from ..models.variance import VarianceScaling
 from . import metrics as M
 from .behaviour import LONG_PAUSE_S, REST_AFTER_S, pause_runs
-from .heldout import audio_span, prosody_config
+from .heldout import audio_span, prosody_config, style_options
 from .quality import training_check, training_reference
 from .speech_only import pause_frames
 
 __all__ = ["EMPHASIS_SCALES", "CALIBRATION_SEEDS", "MAX_EXCESS_PCT", "MAX_VARIANCE_GAIN", "PAUSE_POSE_MIN_S",
-           "calibrate", "calibrate_emphasis", "calibrate_pause_pose", "calibrate_variance", "format_calibration",
-           "format_pause_pose", "format_variance"]
+           "PAUSE_PACES", "calibrate", "calibrate_emphasis", "calibrate_pause_pace", "calibrate_pause_pose",
+           "calibrate_variance", "format_calibration", "format_pause_pace", "format_pause_pose", "format_variance"]
 
 # The scales tried, from a little softer than the emphasis stage's own gains to 60 % stronger.
 # Chosen on validation folds (docs/model-selection.md, "Emphasis strength per style", "Pose
@@ -185,6 +193,89 @@ def calibrate_pause_pose(corpus, model, *, min_s: float = PAUSE_POSE_MIN_S):
     return out, report
 
 
+# The retiming rates tried in quiet frames, from the default 0.3 to real time.
+PAUSE_PACES = (0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
+
+
+def _pooled_pause_ratio(speeds: list[np.ndarray], pauses: list[np.ndarray]) -> float:
+    """Mean summed wrist speed in the pause frames over that in the others, over all clips."""
+    s, p = np.concatenate(speeds), np.concatenate(pauses)
+    if p.sum() < 1 or (~p).sum() < 1 or s[~p].mean() <= 0:
+        return float("nan")
+    return float(s[p].mean() / s[~p].mean())
+
+
+def calibrate_pause_pace(corpus, model, *, paces=PAUSE_PACES, seeds=CALIBRATION_SEEDS,
+                         gibbs_steps: int = GIBBS_STEPS, reference: dict | None = None):
+    """Choose each style's pause pace (module docstring) on the training speech of ``corpus``.
+
+    For every style of ``model`` with training speech and pauses in it, and every pace of
+    ``paces``: generate for that style's training segments (seeds ``seeds``; correlations
+    drawn uniformly, as :func:`calibrate_emphasis` does) and measure the summed wrist speed in
+    the pause frames (:func:`~gesturegen.evaluation.speech_only.pause_frames`) over that in
+    the others, pooled over the segments and seeds; the pace whose ratio is nearest the
+    person's on the same speech (in log ratio; ties: the slower) is kept.
+
+    Returns
+    -------
+    (model, report)
+        A copy of ``model`` with the paces (``model.pause_pace``; a style with a model of its
+        own gets it there), and per style the person's ratio, the rows of the grid (``pace``,
+        ``pause_ratio``) and the ``chosen`` pace.
+    """
+    ref = training_reference(corpus) if reference is None else reference
+    fps = float(corpus.fps)
+    pcfg = prosody_config(corpus)
+    report: dict = {"paces": [float(c) for c in paces], "seeds": [int(s) for s in seeds], "styles": {}}
+    out = model
+    for style in model.styles:
+        style_ref = _style_reference(ref, style, fps)
+        if style_ref is None:
+            continue
+        pauses = []
+        for clip, sr in style_ref["speech"]:
+            n = int(round(clip.shape[0] / sr * fps))
+            pros = extract_prosody(clip, sr=sr, fps=fps, config=pcfg, n_frames=n)
+            pauses.append(pause_frames(pros.pitch_hz, pros.intensity_db, fps=fps))
+        real = [M.summed_wrist_speed(pos, fps=fps) for pos in style_ref["real_positions"]]
+        lengths = [min(a.size, b.size) for a, b in zip(real, pauses)]
+        person = _pooled_pause_ratio([a[:n] for a, n in zip(real, lengths)], [p[:n] for p, n in zip(pauses, lengths)])
+        if not np.isfinite(person):
+            continue
+        rows = []
+        for c in paces:
+            trial = _in_style_model(model, style, lambda m, st=style, v=float(c): m.with_pause_pace({st: v}))
+            generate = generator_for(trial)
+            options, _ = style_options(trial, style)
+            speeds, masks = [], []
+            for s in seeds:
+                for k, ((clip, sr), n) in enumerate(zip(style_ref["speech"], lengths)):
+                    gen = generate(clip, sr=sr, seed=1000 * int(s) + k, gibbs_steps=gibbs_steps,
+                                   correlation="random", **options)
+                    m = min(n, gen.n_frames)
+                    speeds.append(M.summed_wrist_speed(M.wrist_positions(gen, corpus.wrist_joints)[:m], fps=fps))
+                    masks.append(pauses[k][:m])
+            rows.append({"pace": float(c), "pause_ratio": _pooled_pause_ratio(speeds, masks)})
+        usable = [r for r in rows if np.isfinite(r["pause_ratio"]) and r["pause_ratio"] > 0]
+        if not usable:
+            continue
+        best = min(usable, key=lambda r: (round(abs(np.log(r["pause_ratio"] / person)), 12), r["pace"]))
+        report["styles"][style] = {"person_pause_ratio": person, "rows": rows, "chosen": best["pace"]}
+        out = _in_style_model(out, style, lambda m, st=style, v=best["pace"]: m.with_pause_pace({st: v}))
+    return out, report
+
+
+def format_pause_pace(report: dict) -> str:
+    """:func:`calibrate_pause_pace`'s report as a Markdown table."""
+    lines = ["| style | pace | pause/speech speed | the person's |", "| --- | --- | --- | --- |"]
+    for style, got in report["styles"].items():
+        for r in got["rows"]:
+            mark = " (chosen)" if r["pace"] == got["chosen"] else ""
+            lines.append(f"| {style} | {r['pace']:g}{mark} | {r['pause_ratio']:.3f} | "
+                         f"{got['person_pause_ratio']:.3f} |")
+    return "\n".join(lines)
+
+
 def format_pause_pose(report: dict) -> str:
     """:func:`calibrate_pause_pose`'s report, one line per style."""
     rest = report.get("rest_higher_wrist")
@@ -198,13 +289,16 @@ def format_pause_pose(report: dict) -> str:
 
 def calibrate(corpus, model, *, seeds=CALIBRATION_SEEDS, gibbs_steps: int = GIBBS_STEPS):
     """What ``gesturegen train`` calibrates after training, in order: each style's pose spread
-    (:func:`calibrate_variance`), its pause pose (:func:`calibrate_pause_pose`), then, on that
-    model, its emphasis strength (:func:`calibrate_emphasis`). Returns the model and
-    ``{"variance": ..., "pause_pose": ..., "emphasis": ...}``, the three reports."""
+    (:func:`calibrate_variance`), its pause pose (:func:`calibrate_pause_pose`) and pace
+    (:func:`calibrate_pause_pace`), then, on that model, its emphasis strength
+    (:func:`calibrate_emphasis`). Returns the model and ``{"variance": ..., "pause_pose": ...,
+    "pause_pace": ..., "emphasis": ...}``, the four reports."""
     model, variance = calibrate_variance(corpus, model, seeds=seeds, gibbs_steps=gibbs_steps)
     model, pause_pose = calibrate_pause_pose(corpus, model)
-    model, emphasis = calibrate_emphasis(corpus, model, seeds=seeds, gibbs_steps=gibbs_steps)
-    return model, {"variance": variance, "pause_pose": pause_pose, "emphasis": emphasis}
+    reference = training_reference(corpus)
+    model, pause_pace = calibrate_pause_pace(corpus, model, seeds=seeds, gibbs_steps=gibbs_steps, reference=reference)
+    model, emphasis = calibrate_emphasis(corpus, model, seeds=seeds, gibbs_steps=gibbs_steps, reference=reference)
+    return model, {"variance": variance, "pause_pose": pause_pose, "pause_pace": pause_pace, "emphasis": emphasis}
 
 
 def format_variance(report: dict) -> str:

@@ -271,7 +271,8 @@ def check_pauses(model, *, retime, rest, emphasis=True, initial_pose=None, style
     (``model.emphasis_scale``), ``variance`` its global-variance compensation
     (``model.variance_scaling``; none where the style has none; the default style for None),
     and ``limit`` its training range (``model.feature_range``; none for a model without one);
-    the rest stage brings the arms to the style's pause pose (``model.rest_pose(style)``)."""
+    the rest stage brings the arms to the style's pause pose (``model.rest_pose(style)``), and
+    the retiming plays quiet frames at the style's pause pace (``model.pause_pace``)."""
     for name, v in (("retime", retime), ("rest", rest), ("emphasis", emphasis), ("variance", variance),
                     ("limit", limit)):
         if not (v is None or isinstance(v, (bool, np.bool_))):
@@ -282,7 +283,9 @@ def check_pauses(model, *, retime, rest, emphasis=True, initial_pose=None, style
                                   "measured); prepare and train again, or generate without rest")
     style = model.resolve_style(style)
     scale = model.emphasis_scale.get(style, 1.0)
-    return Pauses(retime=bool(retime) if retime is not None else True, rest=has if rest is None else bool(rest),
+    pace = model.pause_pace.get(style)
+    return Pauses(retime_config=RetimeConfig() if pace is None else RetimeConfig(slow=pace),
+                  retime=bool(retime) if retime is not None else True, rest=has if rest is None else bool(rest),
                   emphasis=bool(emphasis) if emphasis is not None else True, start_at_rest=initial_pose is None,
                   emphasis_config=EmphasisConfig(scale=scale),
                   variance=model.variance_scaling.get(style) if variance in (None, True) else None,

@@ -45,6 +45,9 @@ def format_model_info(info: dict) -> str:
                                                 for st, p in info["pause_pose"].items())
                      + (f" (the shared rest pose: {rest:.0f})" if rest is not None else "")
                      + "; learned from the style's long pauses in the training speech")
+    if info.get("pause_pace"):
+        lines.append("pace        " + ", ".join(f"{st} x{v:g}" for st, v in info["pause_pace"].items())
+                     + " of real time in quiet frames (the retiming per style, calibrated on the training speech)")
     if info.get("range_limit"):
         lines.append(f"range       kept: no arm feature goes more than {100 * LIMIT_MARGIN:g} % of its training range "
                      "beyond it")

@@ -50,7 +50,7 @@ from .variance import VarianceScaling
 FORMAT = "gesturegen-model"
 FORMAT_VERSION = 5        # 2: the arm space and label layout as objects, styles, per-frame pool styles;
 #                           3: style models, emphasis scales; 4: variance scaling per style, feature range;
-#                           5: pause pose per style
+#                           5: pause pose and pause pace per style
 READABLE_VERSIONS = (1, 2, 3, 4, 5)
 _STYLE_PREFIX = "style{}."
 _POOL_ARRAYS = ("correlations", "prosody", "pool_style")
@@ -122,6 +122,11 @@ class GestureModel(ArmSpaceFields):
         that style's long pauses, where the arm space's shared rest pose is used otherwise
         (calibrated on the training speech:
         :func:`gesturegen.evaluation.calibration.calibrate_pause_pose`).
+    pause_pace : Mapping[str, float]
+        For some of :attr:`styles`, the rate (of real time) at which the retiming plays the
+        motion in quiet frames (``RetimeConfig.slow``; its default for a style not listed),
+        calibrated on the training speech
+        (:func:`gesturegen.evaluation.calibration.calibrate_pause_pace`).
     """
 
     def __init__(self, stack: HFCRBM, *, fps: float, arm_space: ArmSpace, label_layout: LabelLayout,
@@ -132,7 +137,8 @@ class GestureModel(ArmSpaceFields):
                  emphasis_scale: Mapping[str, float] | None = None,
                  variance_scaling: Mapping[str, VarianceScaling] | None = None,
                  feature_range: FeatureRange | None = None,
-                 pause_pose: Mapping[str, np.ndarray] | None = None):
+                 pause_pose: Mapping[str, np.ndarray] | None = None,
+                 pause_pace: Mapping[str, float] | None = None):
         self.stack = stack
         self.fps = float(fps)
         self.arm_space = arm_space
@@ -175,6 +181,7 @@ class GestureModel(ArmSpaceFields):
         self.variance_scaling = self._checked_variance(variance_scaling or {})
         self.feature_range = self._checked_range(feature_range)
         self.pause_pose = self._checked_poses(pause_pose or {})
+        self.pause_pace = self._checked_paces(pause_pace or {})
 
     @classmethod
     def from_corpus(cls, stack: HFCRBM, corpus, *, train_config: dict | None = None,
@@ -301,6 +308,24 @@ class GestureModel(ArmSpaceFields):
         out.pause_pose = self._checked_poses({k: v for k, v in merged.items() if v is not None})
         return out
 
+    def with_pause_pace(self, paces: Mapping[str, float]) -> GestureModel:
+        """A copy of this model whose retiming plays ``style``'s motion at ``paces[style]`` of
+        real time in quiet frames, the other styles keeping theirs. ConfigError for an unknown
+        style or a pace outside (0, 1]."""
+        out = copy.copy(self)
+        out.pause_pace = {**self.pause_pace, **self._checked_paces(paces)}
+        return out
+
+    def _checked_paces(self, paces: Mapping[str, float]) -> dict[str, float]:
+        out = {}
+        for style, v in dict(paces).items():
+            if style not in self.styles:
+                raise ConfigError("pause_pace", unknown_style_message(style, self.styles))
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v <= 1):
+                raise ConfigError("pause_pace", f"the pace of {style!r} must be a number in (0, 1], got {v!r}")
+            out[str(style)] = float(v)
+        return out
+
     def rest_pose(self, style: str | None = None) -> np.ndarray | None:
         """The pose (arm channels, degrees) ``style``'s arms come to in pauses: its own pause
         pose, else the arm space's rest pose (None for a model without one)."""
@@ -425,6 +450,7 @@ class GestureModel(ArmSpaceFields):
                 "range_limit": self.feature_range is not None,
                 "pause_pose": {st: {"higher_wrist": self._higher_wrist(v)}
                                for st, v in sorted(self.pause_pose.items())},
+                "pause_pace": dict(sorted(self.pause_pace.items())),
                 "rest_higher_wrist": (None if self.arm_space.rest_arms is None
                                       else self._higher_wrist(self.arm_space.rest_arms)),
                 "variance_gain": {st: {"min": float(v.gain.min()), "median": float(np.median(v.gain)),
@@ -480,6 +506,7 @@ class GestureModel(ArmSpaceFields):
             "variance_scaling": {st: v.to_dict() for st, v in sorted(self.variance_scaling.items())},
             "feature_range": None if self.feature_range is None else self.feature_range.to_dict(),
             "pause_pose": {st: [float(x) for x in v] for st, v in sorted(self.pause_pose.items())},
+            "pause_pace": dict(sorted(self.pause_pace.items())),
             "shapes": {k: list(np.shape(v)) for k, v in arrays.items()},
         }
         return meta, arrays
@@ -544,7 +571,8 @@ class GestureModel(ArmSpaceFields):
                        variance_scaling=_variance_from_meta(meta.get("variance_scaling")),
                        feature_range=(None if meta.get("feature_range") is None
                                       else FeatureRange.from_dict(meta["feature_range"])),
-                       pause_pose=_poses_from_meta(meta.get("pause_pose")))
+                       pause_pose=_poses_from_meta(meta.get("pause_pose")),
+                       pause_pace=meta.get("pause_pace"))
         except ConfigError as exc:
             raise ModelError(Path(path) / "model.json", exc.message) from None
         except (KeyError, TypeError, ValueError) as exc:
