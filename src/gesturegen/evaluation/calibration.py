@@ -186,10 +186,10 @@ def calibrate_pause_pose(corpus, model, *, min_s: float = PAUSE_POSE_MIN_S):
             pose = space.codec.decode(np.median(np.concatenate(held), axis=0)[None],
                                       reference_deg=space.neutral_arms)[0]
             out = _in_style_model(out, style, lambda m, p=pose, st=style: m.with_pause_pose({st: p}))
-            entry["higher_wrist"] = out.for_style(style)._higher_wrist(pose)
+            entry["higher_wrist"] = out.for_style(style).higher_wrist(pose)
         report["styles"][style] = entry
     if space.rest_arms is not None:
-        report["rest_higher_wrist"] = model._higher_wrist(space.rest_arms)
+        report["rest_higher_wrist"] = model.higher_wrist(space.rest_arms)
     return out, report
 
 

@@ -38,6 +38,7 @@ from ..data.labels import LabelLayout, unknown_style_message
 from ..data.summary import motion_reference
 from ..data.takes import DEFAULT_STYLE, style_from_name
 from ..errors import ConfigError, ModelError
+from ..motion.kinematics import joint_positions
 from ..motion.types import Skeleton
 from .crbm import CRBM
 from .crbm import PARAM_NAMES as CRBM_PARAMS
@@ -448,21 +449,19 @@ class GestureModel(ArmSpaceFields):
                 "training_seconds": self.training.get("seconds"), "training_seed": self.training.get("seed"),
                 "emphasis_scale": dict(sorted(self.emphasis_scale.items())),
                 "range_limit": self.feature_range is not None,
-                "pause_pose": {st: {"higher_wrist": self._higher_wrist(v)}
+                "pause_pose": {st: {"higher_wrist": self.higher_wrist(v)}
                                for st, v in sorted(self.pause_pose.items())},
                 "pause_pace": dict(sorted(self.pause_pace.items())),
                 "rest_higher_wrist": (None if self.arm_space.rest_arms is None
-                                      else self._higher_wrist(self.arm_space.rest_arms)),
+                                      else self.higher_wrist(self.arm_space.rest_arms)),
                 "variance_gain": {st: {"min": float(v.gain.min()), "median": float(np.median(v.gain)),
                                        "max": float(v.gain.max())}
                                   for st, v in sorted(self.variance_scaling.items())},
                 "style_models": {st: {k: v for k, v in m.describe().items() if k != "style_models"}
                                  for st, m in sorted(self.style_models.items())}}
 
-    def _higher_wrist(self, arms: np.ndarray) -> float:
+    def higher_wrist(self, arms: np.ndarray) -> float:
         """The height (up axis Y, file units) of the higher wrist in the pose ``arms`` (C,)."""
-        from ..motion.kinematics import joint_positions
-
         pos = joint_positions(self.skeleton, self.arm_space.merge(np.asarray(arms)[None]), list(self.wrist_joints))
         return float(pos[0, :, 1].max())
 
