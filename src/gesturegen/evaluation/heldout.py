@@ -18,7 +18,7 @@ frames never). Measured against the stretch as the generated motion is
 (:func:`gesturegen.evaluation.quality.holdout_quality`), they say how far the person's own
 motion lies from this stretch's by each measure: how close a generator can be expected to
 come; and each window's synchrony with its own speech (the take's intensity, cut to the
-window) says how well the person follows speech elsewhere (docs/design.md, "Evaluation").
+window) says how well the person follows speech elsewhere (docs/design "Evaluation").
 """
 
 from __future__ import annotations
