@@ -144,7 +144,7 @@ def calibrate_variance(corpus, model, *, seeds=CALIBRATION_SEEDS, max_gain: floa
 PAUSE_POSE_MIN_S = 2.0
 
 
-def calibrate_pause_pose(corpus, model, *, min_s: float = PAUSE_POSE_MIN_S):
+def calibrate_pause_pose(corpus, model, *, min_s: float = PAUSE_POSE_MIN_S, reference: dict | None = None):
     """Give each style the pose its person settles in during long pauses (module docstring).
 
     For every style with training speech in ``corpus``: the pauses of that speech as
@@ -152,7 +152,8 @@ def calibrate_pause_pose(corpus, model, *, min_s: float = PAUSE_POSE_MIN_S):
     those of at least ``LONG_PAUSE_S``, and in them the frames from ``REST_AFTER_S`` on; their
     median arm features, decoded to degrees, are the style's pause pose
     (:meth:`~gesturegen.models.GestureModel.with_pause_pose`). A style with fewer than
-    ``min_s`` seconds of such frames keeps the shared rest pose.
+    ``min_s`` seconds of such frames keeps the shared rest pose. ``reference``: the corpus's
+    :func:`~gesturegen.evaluation.quality.training_reference`, when other calibrations share it.
 
     Returns
     -------
@@ -160,26 +161,22 @@ def calibrate_pause_pose(corpus, model, *, min_s: float = PAUSE_POSE_MIN_S):
         A copy of ``model`` with the poses, and per style the long pauses, the frames, and
         the higher wrist's height in the pose and in the shared rest pose.
     """
+    ref = _with_pauses(corpus, training_reference(corpus) if reference is None else reference)
     fps = float(corpus.fps)
-    recs = {r.stem: r for r in corpus.recordings}
-    pcfg = prosody_config(corpus)
+    segments = corpus.train_segments(paired=True)       # in the reference's order
     space = corpus.arm_space
     skip = int(round(REST_AFTER_S * fps))
-    cache: dict = {}
     report: dict = {"min_s": float(min_s), "styles": {}}
     out = model
     for style in model.styles:
-        segs = [s for s in corpus.train_segments(paired=True) if recs[s.recording].style == style]
-        if not segs:
+        style_ref = _style_reference(ref, style, fps)
+        if style_ref is None:
             continue
         held, n_pauses = [], 0
-        for seg in segs:
-            clip, sr = audio_span(recs[seg.recording], seg.start_frame, seg.n_frames, fps, cache=cache)
-            pros = extract_prosody(clip, sr=sr, fps=fps, config=pcfg, n_frames=seg.n_frames)
-            for a, b in pause_runs(pause_frames(pros.pitch_hz, pros.intensity_db, fps=fps), fps=fps,
-                                   min_s=LONG_PAUSE_S):
+        for k, pause in zip(style_ref["segments"], style_ref["pauses"]):
+            for a, b in pause_runs(pause, fps=fps, min_s=LONG_PAUSE_S):
                 n_pauses += 1
-                held.append(seg.motion[a + skip: b])
+                held.append(segments[k].motion[a + skip: b])
         frames = int(sum(h.shape[0] for h in held))
         entry = {"long_pauses": n_pauses, "frames": frames}
         if frames >= min_s * fps:
@@ -223,20 +220,15 @@ def calibrate_pause_pace(corpus, model, *, paces=PAUSE_PACES, seeds=CALIBRATION_
         own gets it there), and per style the person's ratio, the rows of the grid (``pace``,
         ``pause_ratio``) and the ``chosen`` pace.
     """
-    ref = training_reference(corpus) if reference is None else reference
+    ref = _with_pauses(corpus, training_reference(corpus) if reference is None else reference)
     fps = float(corpus.fps)
-    pcfg = prosody_config(corpus)
     report: dict = {"paces": [float(c) for c in paces], "seeds": [int(s) for s in seeds], "styles": {}}
     out = model
     for style in model.styles:
         style_ref = _style_reference(ref, style, fps)
         if style_ref is None:
             continue
-        pauses = []
-        for clip, sr in style_ref["speech"]:
-            n = int(round(clip.shape[0] / sr * fps))
-            pros = extract_prosody(clip, sr=sr, fps=fps, config=pcfg, n_frames=n)
-            pauses.append(pause_frames(pros.pitch_hz, pros.intensity_db, fps=fps))
+        pauses = style_ref["pauses"]
         real = [M.summed_wrist_speed(pos, fps=fps) for pos in style_ref["real_positions"]]
         lengths = [min(a.size, b.size) for a, b in zip(real, pauses)]
         person = _pooled_pause_ratio([a[:n] for a, n in zip(real, lengths)], [p[:n] for p, n in zip(pauses, lengths)])
@@ -294,8 +286,8 @@ def calibrate(corpus, model, *, seeds=CALIBRATION_SEEDS, gibbs_steps: int = GIBB
     (:func:`calibrate_emphasis`). Returns the model and ``{"variance": ..., "pause_pose": ...,
     "pause_pace": ..., "emphasis": ...}``, the four reports."""
     model, variance = calibrate_variance(corpus, model, seeds=seeds, gibbs_steps=gibbs_steps)
-    model, pause_pose = calibrate_pause_pose(corpus, model)
     reference = training_reference(corpus)
+    model, pause_pose = calibrate_pause_pose(corpus, model, reference=reference)
     model, pause_pace = calibrate_pause_pace(corpus, model, seeds=seeds, gibbs_steps=gibbs_steps, reference=reference)
     model, emphasis = calibrate_emphasis(corpus, model, seeds=seeds, gibbs_steps=gibbs_steps, reference=reference)
     return model, {"variance": variance, "pause_pose": pause_pose, "pause_pace": pause_pace, "emphasis": emphasis}
@@ -317,14 +309,31 @@ def format_variance(report: dict) -> str:
 
 def _style_reference(ref: dict, style: str, fps: float) -> dict | None:
     """The part of a :func:`training_reference` of one style's takes, with that style's own
-    histogram bins; None when the style has no training speech."""
+    histogram bins (and its pause frames, when :func:`_with_pauses` has found them); None when
+    the style has no training speech."""
     keep = [k for k, st in enumerate(ref["styles"]) if st == style]
     if not keep:
         return None
     real = [ref["real_positions"][k] for k in keep]
-    return {"speech": [ref["speech"][k] for k in keep], "styles": [style] * len(keep), "real_positions": real,
-            "edges": M.histogram_edges(np.concatenate([M.wrist_speed(p, fps=fps) for p in real])),
-            "range": ref["range"]}
+    out = {"speech": [ref["speech"][k] for k in keep], "styles": [style] * len(keep), "real_positions": real,
+           "edges": M.histogram_edges(np.concatenate([M.wrist_speed(p, fps=fps) for p in real])),
+           "range": ref["range"], "segments": list(keep)}
+    if "pauses" in ref:
+        out["pauses"] = [ref["pauses"][k] for k in keep]
+    return out
+
+
+def _with_pauses(corpus, ref: dict) -> dict:
+    """``ref`` (a :func:`training_reference`) with the pause frames of its every clip
+    (:func:`~gesturegen.evaluation.speech_only.pause_frames`, one per model frame), found once
+    for the calibrations that need them."""
+    if "pauses" not in ref:
+        fps, pcfg = float(corpus.fps), prosody_config(corpus)
+        ref["pauses"] = []
+        for clip, sr in ref["speech"]:
+            pros = extract_prosody(clip, sr=sr, fps=fps, config=pcfg, n_frames=int(round(clip.shape[0] / sr * fps)))
+            ref["pauses"].append(pause_frames(pros.pitch_hz, pros.intensity_db, fps=fps))
+    return ref
 
 
 def _with_scale(model, style: str, scale: float):

@@ -311,11 +311,11 @@ def apply_pauses(model, arms: np.ndarray, pros: Prosody, pauses: Pauses) -> np.n
         space = model.arm_space
         active = speech_activity(pitch_hz, intensity_db, fps=model.fps, config=pauses.rest_config, reference=ref)
         w = rest_weight(active, fps=model.fps, config=pauses.rest_config, start_at_rest=pauses.start_at_rest)
-        arms = blend_to_rest(arms, _rest_of(pauses, space), w, joints=space.joint_rotations)
+        arms = blend_to_rest(arms, rest_of(pauses, space), w, joints=space.joint_rotations)
     return arms
 
 
-def _rest_of(pauses: Pauses, space) -> np.ndarray:
+def rest_of(pauses: Pauses, space) -> np.ndarray:
     """The pose the rest stage blends to: the style's pause pose, else the shared rest pose."""
     return space.rest_arms if pauses.rest_pose is None else pauses.rest_pose
 

@@ -58,6 +58,7 @@ from .generate import (
     check_pauses,
     check_smooth,
     correlation_track,
+    rest_of,
     seed_frames,
 )
 from .pauses import Retimer, blend_to_rest, leave_rest_by, level_ramp, rest_weight, speech_activity
@@ -403,8 +404,7 @@ class GestureStream:
             out, self._last_features = limit_arms(out, space.codec, p.limit, previous=self._last_features,
                                                   frame_by_frame=True)
         if p.rest:                        # the blend is frame by frame: all of this push's in one call
-            out = blend_to_rest(out, space.rest_arms if p.rest_pose is None else p.rest_pose, weights,
-                                joints=space.joint_rotations)
+            out = blend_to_rest(out, rest_of(p, space), weights, joints=space.joint_rotations)
         if p.retime:                      # frames before the play position are not needed again
             drop = max(0, int(math.floor(self._retimer.position)) - self._decoded_start - 1)
             self._decoded = self._decoded[drop:]

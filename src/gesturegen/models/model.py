@@ -318,14 +318,7 @@ class GestureModel(ArmSpaceFields):
         return out
 
     def _checked_paces(self, paces: Mapping[str, float]) -> dict[str, float]:
-        out = {}
-        for style, v in dict(paces).items():
-            if style not in self.styles:
-                raise ConfigError("pause_pace", unknown_style_message(style, self.styles))
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v <= 1):
-                raise ConfigError("pause_pace", f"the pace of {style!r} must be a number in (0, 1], got {v!r}")
-            out[str(style)] = float(v)
-        return out
+        return self._per_style_numbers("pause_pace", paces, lambda v: 0 < v <= 1, "the pace", "in (0, 1]")
 
     def rest_pose(self, style: str | None = None) -> np.ndarray | None:
         """The pose (arm channels, degrees) ``style``'s arms come to in pauses: its own pause
@@ -367,12 +360,18 @@ class GestureModel(ArmSpaceFields):
         return value
 
     def _checked_scales(self, scales: Mapping[str, float]) -> dict[str, float]:
+        return self._per_style_numbers("emphasis_scale", scales, lambda v: v > 0, "the scale", "> 0")
+
+    def _per_style_numbers(self, option: str, values: Mapping[str, float], ok, what: str,
+                           rule: str) -> dict[str, float]:
+        """``values``, one number per style of this model, each finite and ``ok`` (ConfigError
+        naming ``option`` otherwise: an unknown style, or ``what`` of a style not ``rule``)."""
         out = {}
-        for style, v in dict(scales).items():
+        for style, v in dict(values).items():
             if style not in self.styles:
-                raise ConfigError("emphasis_scale", unknown_style_message(style, self.styles))
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v <= 0:
-                raise ConfigError("emphasis_scale", f"the scale of {style!r} must be a number > 0, got {v!r}")
+                raise ConfigError(option, unknown_style_message(style, self.styles))
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or not ok(v):
+                raise ConfigError(option, f"{what} of {style!r} must be a number {rule}, got {v!r}")
             out[str(style)] = float(v)
         return out
 
