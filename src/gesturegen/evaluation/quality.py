@@ -84,10 +84,14 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_
     Returns
     -------
     dict with ``reference`` (per condition of :data:`REFERENCE_CONDITIONS`: r, lag, speed
-    std, Hellinger, averaged over held-out takes), ``seeds`` (one row per seed with the
-    same numbers for the generated motion, averaged over takes, plus ``out_of_range_pct``,
-    ``max_excess_pct``, ``max_accel_ratio`` over all of them) and ``takes`` (per held-out
-    take: its ``recording``, ``style``, ``reference`` and ``seeds`` rows of the same form).
+    std, Hellinger, hand height, ``pause_ratio`` and ``pauses_to_rest_pct``, averaged over
+    held-out takes, the finite values only; and ``elsewhere``, the person elsewhere:
+    ``median``, ``min`` and ``max`` rows of the same measures and of ``own_r``,
+    ``own_pause_ratio`` and ``own_pauses_to_rest_pct``, and the number of ``windows``),
+    ``seeds`` (one row per seed with the same numbers for the generated motion, averaged over
+    takes, plus ``out_of_range_pct``, ``max_excess_pct``, ``max_accel_ratio`` over all of
+    them) and ``takes`` (per held-out take: its ``recording``, ``style``, ``long_pauses``,
+    ``reference`` and ``seeds`` rows of the same form).
     """
     fps = float(corpus.fps)
     if stretches is None:
