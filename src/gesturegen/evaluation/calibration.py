@@ -47,11 +47,11 @@ import numpy as np
 
 from ..audio.prosody import extract_prosody
 from ..defaults import GIBBS_STEPS
-from ..generation.generate import generate_features, generator_for
+from ..generation.generate import generate_features
 from ..models.variance import VarianceScaling
 from . import metrics as M
 from .behaviour import LONG_PAUSE_S, REST_AFTER_S, pause_runs
-from .heldout import audio_span, prosody_config, style_options
+from .heldout import audio_span, prosody_config
 from .quality import training_check, training_reference
 from .speech_only import pause_frames
 
@@ -183,7 +183,7 @@ def calibrate_pause_pose(corpus, model, *, min_s: float = PAUSE_POSE_MIN_S, refe
             pose = space.codec.decode(np.median(np.concatenate(held), axis=0)[None],
                                       reference_deg=space.neutral_arms)[0]
             out = _in_style_model(out, style, lambda m, p=pose, st=style: m.with_pause_pose({st: p}))
-            entry["higher_wrist"] = out.for_style(style).higher_wrist(pose)
+            entry["higher_wrist"] = model.higher_wrist(pose)
         report["styles"][style] = entry
     if space.rest_arms is not None:
         report["rest_higher_wrist"] = model.higher_wrist(space.rest_arms)
@@ -195,8 +195,11 @@ PAUSE_PACES = (0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
 
 
 def _pooled_pause_ratio(speeds: list[np.ndarray], pauses: list[np.ndarray]) -> float:
-    """Mean summed wrist speed in the pause frames over that in the others, over all clips."""
-    s, p = np.concatenate(speeds), np.concatenate(pauses)
+    """Mean summed wrist speed in the pause frames over that in the others, over all clips
+    (each clip's speed and pause frames cut to the shorter of the two)."""
+    cut = [min(a.size, b.size) for a, b in zip(speeds, pauses)]
+    s = np.concatenate([a[:n] for a, n in zip(speeds, cut)])
+    p = np.concatenate([b[:n] for b, n in zip(pauses, cut)])
     if p.sum() < 1 or (~p).sum() < 1 or s[~p].mean() <= 0:
         return float("nan")
     return float(s[p].mean() / s[~p].mean())
@@ -207,8 +210,8 @@ def calibrate_pause_pace(corpus, model, *, paces=PAUSE_PACES, seeds=CALIBRATION_
     """Choose each style's pause pace (module docstring) on the training speech of ``corpus``.
 
     For every style of ``model`` with training speech and pauses in it, and every pace of
-    ``paces``: generate for that style's training segments (seeds ``seeds``; correlations
-    drawn uniformly, as :func:`calibrate_emphasis` does) and measure the summed wrist speed in
+    ``paces``: generate for that style's training segments as :func:`calibrate_emphasis` does
+    (:func:`~gesturegen.evaluation.quality.training_check`, seeds ``seeds``) and measure the summed wrist speed in
     the pause frames (:func:`~gesturegen.evaluation.speech_only.pause_frames`) over that in
     the others, pooled over the segments and seeds; the pace whose ratio is nearest the
     person's on the same speech (in log ratio; ties: the slower) is kept.
@@ -230,24 +233,16 @@ def calibrate_pause_pace(corpus, model, *, paces=PAUSE_PACES, seeds=CALIBRATION_
             continue
         pauses = style_ref["pauses"]
         real = [M.summed_wrist_speed(pos, fps=fps) for pos in style_ref["real_positions"]]
-        lengths = [min(a.size, b.size) for a, b in zip(real, pauses)]
-        person = _pooled_pause_ratio([a[:n] for a, n in zip(real, lengths)], [p[:n] for p, n in zip(pauses, lengths)])
+        person = _pooled_pause_ratio(real, pauses)
         if not np.isfinite(person):
             continue
         rows = []
         for c in paces:
             trial = _in_style_model(model, style, lambda m, st=style, v=float(c): m.with_pause_pace({st: v}))
-            generate = generator_for(trial)
-            options, _ = style_options(trial, style)
-            speeds, masks = [], []
-            for s in seeds:
-                for k, ((clip, sr), n) in enumerate(zip(style_ref["speech"], lengths)):
-                    gen = generate(clip, sr=sr, seed=1000 * int(s) + k, gibbs_steps=gibbs_steps,
-                                   correlation="random", **options)
-                    m = min(n, gen.n_frames)
-                    speeds.append(M.summed_wrist_speed(M.wrist_positions(gen, corpus.wrist_joints)[:m], fps=fps))
-                    masks.append(pauses[k][:m])
-            rows.append({"pace": float(c), "pause_ratio": _pooled_pause_ratio(speeds, masks)})
+            made = [speed for s in seeds
+                    for speed in training_check(corpus, trial, seed=1000 * s, gibbs_steps=gibbs_steps,
+                                                reference=style_ref)["summed_speeds"]]
+            rows.append({"pace": float(c), "pause_ratio": _pooled_pause_ratio(made, pauses * len(seeds))})
         usable = [r for r in rows if np.isfinite(r["pause_ratio"]) and r["pause_ratio"] > 0]
         if not usable:
             continue
