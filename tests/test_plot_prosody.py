@@ -10,7 +10,7 @@ from matplotlib.image import imread
 from gesturegen import ConfigError, Motion, Skeleton
 from gesturegen.cli import main
 from gesturegen.motion.bvh import read_bvh, write_bvh
-from gesturegen.render.plot import find_wrists, plot_prosody, wrist_speed_track
+from gesturegen.render.plot import find_wrists, plot_hands, plot_prosody, wrist_speed_track
 
 SR = 16000
 
@@ -134,3 +134,29 @@ def test_real_zeggs_with_motion(tmp_path, zeggs_wav, zeggs_bvh):
     assert speed.min() >= 0 and 50 < speed.std() < 250
     out = plot_prosody(zeggs_wav, tmp_path / "zeggs.png", motion=motion)
     _check_png(out, width_px=1200, height_px=900)
+
+
+def test_pauses_are_shaded(tmp_path, rng):
+    wav = _speech_wav(tmp_path / "speech.wav", rng)
+    motion = _spinning_arms(radius_cm=40.0, deg_per_s=120.0)
+    plain = plot_prosody(wav, tmp_path / "plain.png", motion=motion)
+    pauses = np.zeros(motion.n_frames, dtype=bool)
+    pauses[20:40] = True                                      # a third of the time, in grey
+    shaded = plot_prosody(wav, tmp_path / "shaded.png", motion=motion, pauses=pauses)
+    _check_png(shaded, width_px=1200, height_px=900)
+    grey = [np.mean(np.all(np.abs(imread(p)[..., :3] - 0.85) < 0.02, axis=-1)) for p in (plain, shaded)]
+    assert grey[1] > grey[0] + 0.1                            # the grey band covers a share of the panels
+
+
+def test_hands_plot(tmp_path, rng):
+    runs = [(f"seed {k}", 100 + 10 * rng.standard_normal(300), 50 + 5 * rng.standard_normal(300), 0.01 * k)
+            for k in range(3)]
+    reference = {"percentiles": [5, 25, 50, 75, 95], "higher_wrist_height": [90, 95, 105, 115, 130],
+                 "wrist_spread": [35, 42, 48, 58, 80], "above_head_share": 0.006}
+    out = plot_hands(runs, tmp_path / "hands.png", reference=reference, rest_height=107.0, width_px=1000)
+    _check_png(out, width_px=1000, height_px=450)
+    with pytest.raises(ConfigError, match="at least one"):
+        plot_hands([], tmp_path / "none.png")
+    with pytest.raises(ConfigError, match="only PNG"):
+        plot_hands(runs, tmp_path / "hands.jpg")
+    assert not (tmp_path / "none.png").exists() and not (tmp_path / "hands.jpg").exists()

@@ -42,7 +42,8 @@ def model(shipped_model):
 
 def test_pauses_slow_the_arms_and_bring_them_to_rest(model):
     x = phrases()
-    rows = speech_report(model, [(x, SR)], seeds=(0, 1))
+    tracks = {}
+    rows = speech_report(model, [(x, SR)], seeds=(0, 1), tracks=tracks)
     assert [r.seed for r in rows] == [0, 1] and rows[0].seconds == pytest.approx(x.size / SR)
     for r in rows:
         assert 0.25 < r.pause_share < 0.6                 # 2.5 s of every 5.5 s, and the lead-in
@@ -56,6 +57,10 @@ def test_pauses_slow_the_arms_and_bring_them_to_rest(model):
     assert np.mean([r.pause_speed_ratio for r in free]) > np.mean([r.pause_speed_ratio for r in rows])
     for r in rows:                                      # the hands of the ZEGGS speaker, in cm
         assert 80 < r.height_median < 160 and 10 < r.spread_median < 120
+        kept = tracks[(0, r.seed)]                       # the tracks behind the row, for pictures
+        assert np.median(kept["height"]) == pytest.approx(r.height_median)
+        assert np.median(kept["spread"]) == pytest.approx(r.spread_median)
+        assert kept["pause"].mean() == pytest.approx(r.pause_share, abs=0.01)
     table = format_speech_report(rows)
     assert table.count("\n") == 4 and "| **speech 1** | mean |" in table
     ref = model.corpus_summary.get("motion_reference")
@@ -76,8 +81,9 @@ def test_cli_table_json_and_bad_input(tmp_path):
     assert "| voice.wav | 3 |" in run.stdout and out.read_text() == run.stdout
     rows = json.loads(js.read_text())["rows"]
     assert len(rows) == 1 and rows[0]["seed"] == 3 and rows[0]["long_pauses"] == 1
-    png = (tmp_path / "plots" / "voice.png").read_bytes()
-    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+    for name in ("voice.png", "voice-hands.png"):                 # prosody and speed; where the hands are
+        png = (tmp_path / "plots" / name).read_bytes()
+        assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
     for bad, what in ((tmp_path / "missing.wav", "does not exist"),):
         run = subprocess.run([sys.executable, "-m", "gesturegen", "evaluate-speech", str(bad), "--json",
                               str(tmp_path / "x.json")], capture_output=True, text=True)

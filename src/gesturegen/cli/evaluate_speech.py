@@ -36,8 +36,10 @@ def register(sub) -> None:
     p.add_argument("-o", "--output", default=None, metavar="REPORT.md", help="also write the table to a file")
     p.add_argument("--json", default=None, metavar="REPORT.json", help="write the measures as JSON")
     p.add_argument("--plots", default=None, metavar="DIR",
-                   help="write DIR/<speech>.png per file: pitch, intensity and the wrist speed of the first "
-                        "seed's motion over time")
+                   help="write two pictures per file: DIR/<speech>.png, pitch, intensity and the wrist speed "
+                        "of the first seed's motion over time with the pauses shaded, and "
+                        "DIR/<speech>-hands.png, the distributions of hand height and spread of every "
+                        "seed's motion beside the model's training motion")
     p.set_defaults(func=run)
 
 
@@ -56,7 +58,8 @@ def run(args: argparse.Namespace) -> int:
     style = model.resolve_style(args.style, option="--style")
     options = dict(retime=not args.no_retime, rest=False if args.no_rest else None, emphasis=not args.no_emphasis,
                    variance=not args.no_variance, limit=not args.no_limit)
-    rows = speech_report(model, files, seeds=args.seeds, style=style, **options)
+    tracks: dict = {}
+    rows = speech_report(model, files, seeds=args.seeds, style=style, tracks=tracks, **options)
     reference = (model.corpus_summary or {}).get("motion_reference")
     table = format_speech_report(rows, reference)
     sys.stdout.write(table + "\n")
@@ -64,18 +67,33 @@ def run(args: argparse.Namespace) -> int:
         with atomic_open(args.output) as f:
             f.write(table + "\n")
     if args.plots is not None:
-        from ..generation import generate
-        from ..render.plot import plot_prosody
-
-        folder = Path(args.plots)
-        folder.mkdir(exist_ok=True)
-        for f in files:
-            motion = generate(model, f, seed=args.seeds[0], style=style, **options)
-            plot_prosody(f, folder / f"{Path(f).stem}.png", motion=motion,
-                         title=f"{Path(f).name}: the model's motion, seed {args.seeds[0]}")
+        _plots(model, files, rows, tracks, reference, Path(args.plots))
     if args.json is not None:
         with atomic_open(args.json) as f:
             json.dump({"model": str(args.model or "default"), "style": style,
                        "training_motion": reference, "rows": [asdict(r) for r in rows]}, f, indent=1,
                       allow_nan=True)
     return 0
+
+
+def _plots(model, files, rows, tracks: dict, reference: dict | None, folder: Path) -> None:
+    """The two pictures per speech file (see ``--plots``), from the motion the table measured."""
+    from ..audio.prosody import extract_prosody
+    from ..evaluation.speech_only import pause_frames
+    from ..generation.generate import model_prosody_config
+    from ..render.plot import plot_hands, plot_prosody
+
+    folder.mkdir(exist_ok=True)
+    per_file = len(rows) // len(files)                  # rows come by file, then seed
+    for k, f in enumerate(files):
+        name, seeds = Path(f).name, rows[k * per_file:(k + 1) * per_file]
+        motion = tracks[(k, seeds[0].seed)]["motion"]
+        prosody = extract_prosody(f, fps=motion.fps, config=model_prosody_config(model))
+        plot_prosody(prosody, folder / f"{Path(f).stem}.png", motion=motion,
+                     pauses=pause_frames(prosody.pitch_hz, prosody.intensity_db, fps=motion.fps),
+                     title=f"{name}: the model's motion, seed {seeds[0].seed}")
+        runs = [(f"seed {r.seed}", tracks[(k, r.seed)]["height"], tracks[(k, r.seed)]["spread"],
+                 r.above_head_share) for r in seeds]
+        plot_hands(runs, folder / f"{Path(f).stem}-hands.png", reference=reference,
+                   rest_height=model.arm_space.rest_height,
+                   title=f"{name}: where the hands are, the model's motion beside its training motion")

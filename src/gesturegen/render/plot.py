@@ -1,11 +1,18 @@
-"""A picture of the prosody (and, given motion, the wrist speed) to check at a glance
-(``gesturegen plot-prosody``).
+"""Pictures to check speech and motion at a glance.
 
-Panels share the time axis: pitch (Hz, voiced frames only), intensity (dB) and, with a
+:func:`plot_prosody` (``gesturegen plot-prosody``, ``gesturegen evaluate-speech --plots``):
+panels that share the time axis: pitch (Hz, voiced frames only), intensity (dB) and, with a
 motion, the summed speed of both wrists (file units per second: cm/s for ZEGGS), with the
 zero-lag Pearson r of intensity and wrist speed, measured as the evaluation measures it
-(:mod:`gesturegen.evaluation.metrics`). Drawn with matplotlib's Agg canvas directly (no
-pyplot, no global state, no display needed) and written atomically.
+(:mod:`gesturegen.evaluation.metrics`); given the pause frames, they are shaded, and the
+speed under which the arms count as still is drawn.
+
+:func:`plot_hands` (``gesturegen evaluate-speech --plots``): where the hands are, as
+distributions: the higher wrist's height and the wrists' horizontal spread of each motion
+(cumulative, one line a motion), beside the percentiles of a model's training motion.
+
+Drawn with matplotlib's Agg canvas directly (no pyplot, no global state, no display needed)
+and written atomically.
 """
 
 from __future__ import annotations
@@ -19,10 +26,11 @@ import numpy as np
 from .._atomic import atomic_path
 from ..audio.prosody import Prosody, ProsodyConfig, extract_prosody
 from ..errors import ConfigError
+from ..evaluation.behaviour import REST_SPEED_CM_S, pause_runs
 from ..evaluation.metrics import pearson, summed_wrist_speed
 from ..motion.kinematics import joint_positions
 
-__all__ = ["plot_prosody", "wrist_speed_track", "find_wrists", "DEFAULT_WRIST_PATTERN"]
+__all__ = ["plot_prosody", "plot_hands", "wrist_speed_track", "find_wrists", "DEFAULT_WRIST_PATTERN"]
 
 # Wrist joints by name: ZEGGS calls them RightHand/LeftHand, other skeletons (e.g. the
 # CMU-style mocapbank fixture) RightWrist/LeftWrist. Matched against the whole name, so
@@ -75,6 +83,7 @@ def wrist_speed_track(motion, *, pattern: str = DEFAULT_WRIST_PATTERN) -> tuple[
 def plot_prosody(audio, out_path: str | os.PathLike, *, sr: int | None = None,
                  motion=None, fps: float = 30.0, config: ProsodyConfig | None = None,
                  wrist_pattern: str = DEFAULT_WRIST_PATTERN, title: str | None = None,
+                 pauses: np.ndarray | None = None,
                  width_px: int = 1200, height_px: int | None = None, dpi: int = 100) -> Path:
     """Plot pitch, intensity and (with ``motion``) wrist speed over time to a PNG.
 
@@ -99,6 +108,10 @@ def plot_prosody(audio, out_path: str | os.PathLike, *, sr: int | None = None,
         Regular expression for the wrist joint names.
     title : str, optional
         Figure title; default the file name and a summary.
+    pauses : np.ndarray [shape=(n,), bool], optional
+        Pause frames on the prosody's frame grid (e.g.
+        :func:`gesturegen.evaluation.speech_only.pause_frames`): shaded in every panel, and the
+        wrist-speed panel marks the speed under which the arms count as still.
     width_px, height_px : int
         Image size in pixels; height defaults to 300 per panel.
     dpi : int
@@ -109,16 +122,7 @@ def plot_prosody(audio, out_path: str | os.PathLike, *, sr: int | None = None,
     pathlib.Path
         ``out_path``.
     """
-    # Imported here: matplotlib is slow to import and only plotting needs it.
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    out_path = Path(out_path)
-    if out_path.suffix.lower() != ".png":
-        raise ConfigError(out_path, "only PNG images are written; name the output *.png")
-    for name, value in (("width_px", width_px), ("dpi", dpi)):
-        if int(value) != value or value <= 0:
-            raise ConfigError(name, f"must be a positive whole number, got {value!r}")
+    out_path = _png_path(out_path, width_px=width_px, dpi=dpi)
 
     if motion is not None:
         speed_times, speed = wrist_speed_track(motion, pattern=wrist_pattern)
@@ -129,11 +133,7 @@ def plot_prosody(audio, out_path: str | os.PathLike, *, sr: int | None = None,
         prosody = extract_prosody(audio, sr=sr, fps=fps, config=config)
     n_panels = 2 if motion is None else 3
     height_px = 300 * n_panels if height_px is None else height_px
-    if int(height_px) != height_px or height_px <= 0:
-        raise ConfigError("height_px", f"must be a positive whole number, got {height_px!r}")
-
-    fig = Figure(figsize=(width_px / dpi, height_px / dpi), dpi=dpi)
-    FigureCanvasAgg(fig)
+    fig = _figure(width_px, height_px, dpi)
     axes = fig.subplots(n_panels, 1, sharex=True, squeeze=False)[:, 0]
 
     t = prosody.times
@@ -159,8 +159,16 @@ def plot_prosody(audio, out_path: str | os.PathLike, *, sr: int | None = None,
         n = min(prosody.n_frames, speed.shape[0])
         r = pearson(prosody.intensity_db[:n], speed[:n])
         r = 0.0 if np.isnan(r) else r          # no correlation defined (e.g. the hands stand still)
-        axes[2].set_title(f"sum of both wrists; r(intensity, wrist speed) = {r:.2f} at zero lag",
+        note = ""
+        if pauses is not None:
+            axes[2].axhline(REST_SPEED_CM_S, color="0.3", linestyle="--", linewidth=0.8)
+            note = f"; grey: pauses, dashed: still below {REST_SPEED_CM_S:g}"
+        axes[2].set_title(f"sum of both wrists; r(intensity, wrist speed) = {r:.2f} at zero lag{note}",
                           fontsize=9, loc="left")
+    if pauses is not None:
+        for a, b in pause_runs(np.asarray(pauses, dtype=bool), fps=prosody.fps, min_s=0.0):
+            for ax in axes:
+                ax.axvspan(a / prosody.fps, b / prosody.fps, color="0.85", linewidth=0, zorder=0)
     axes[-1].set_xlabel("time (s)")
     for ax in axes:
         ax.grid(True, alpha=0.3)
@@ -168,8 +176,97 @@ def plot_prosody(audio, out_path: str | os.PathLike, *, sr: int | None = None,
         name = Path(audio).name if isinstance(audio, (str, os.PathLike)) else "speech"
         title = f"{name}: {prosody.n_frames / prosody.fps:.2f} s at {prosody.fps:g} fps"
     fig.suptitle(title)
-    fig.tight_layout()
+    return _save(fig, out_path, dpi)
 
+
+def plot_hands(runs, out_path: str | os.PathLike, *, reference: dict | None = None,
+               rest_height: float | None = None, title: str | None = None,
+               width_px: int = 1200, height_px: int = 450, dpi: int = 100) -> Path:
+    """Plot the distributions of hand height and spread of one or more motions to a PNG.
+
+    Parameters
+    ----------
+    runs : sequence of (label, height, spread, above_head_share)
+        Per motion: its name, per frame the higher wrist's height and the wrists' horizontal
+        spread (file units; :func:`gesturegen.data.summary.wrist_spread`) and the share of its
+        frames with a wrist above the head (NaN when unknown). Each is drawn as a cumulative
+        distribution.
+    out_path : str or os.PathLike
+        The PNG to write (replaced only once complete).
+    reference : dict, optional
+        :func:`gesturegen.data.summary.hand_measures` of the motion to compare with (a model's
+        ``corpus_summary["motion_reference"]``, its training motion): its percentiles are drawn
+        as points on the same axes.
+    rest_height : float, optional
+        Drawn on the height panel: the height under which a still hand counts as at rest.
+    title : str, optional
+    width_px, height_px, dpi : int
+        Image size in pixels and the resolution it is drawn at.
+
+    Returns
+    -------
+    pathlib.Path
+        ``out_path``.
+    """
+    out_path = _png_path(out_path, width_px=width_px, dpi=dpi)
+    runs = list(runs)
+    if not runs:
+        raise ConfigError("runs", "give at least one motion to plot")
+    fig = _figure(width_px, height_px, dpi)
+    axes = fig.subplots(1, 2, squeeze=False)[0]
+    panels = (("higher wrist's height (cm)", 1, "higher_wrist_height"),
+              ("horizontal distance of the wrists (cm)", 2, "wrist_spread"))
+    for ax, (xlabel, col, key) in zip(axes, panels):
+        for k, run in enumerate(runs):
+            label, values, above = run[0], np.sort(np.asarray(run[col], dtype=np.float64)), run[3]
+            if values.size == 0:
+                continue
+            if col == 1 and np.isfinite(above):
+                label = f"{label} (a hand above the head {100 * above:.1f} %)"
+            ax.plot(values, np.arange(1, values.size + 1) / values.size, linewidth=1.2 if k == 0 else 0.9,
+                    alpha=1.0 if len(runs) == 1 else 0.8, label=label)
+        if reference:
+            q = np.asarray(reference["percentiles"], dtype=np.float64) / 100.0
+            label = "the training motion (percentiles)"
+            above = reference.get("above_head_share")
+            if col == 1 and above is not None and np.isfinite(above):
+                label = f"the training motion, percentiles (a hand above the head {100 * above:.1f} %)"
+            ax.plot(reference[key], q, "o--", color="black", markersize=5, linewidth=0.8, label=label)
+        if col == 1 and rest_height is not None:
+            ax.axvline(rest_height, color="0.3", linestyle=":", linewidth=0.8, label=f"at rest below {rest_height:.0f}")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("share of frames at or below")
+        ax.set_ylim(0.0, 1.0)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, loc="lower right")
+    fig.suptitle(title or "where the hands are")
+    return _save(fig, out_path, dpi)
+
+
+def _png_path(out_path, *, width_px, dpi) -> Path:
+    out_path = Path(out_path)
+    if out_path.suffix.lower() != ".png":
+        raise ConfigError(out_path, "only PNG images are written; name the output *.png")
+    for name, value in (("width_px", width_px), ("dpi", dpi)):
+        if int(value) != value or value <= 0:
+            raise ConfigError(name, f"must be a positive whole number, got {value!r}")
+    return out_path
+
+
+def _figure(width_px, height_px, dpi):
+    # Imported here: matplotlib is slow to import and only plotting needs it.
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    if int(height_px) != height_px or height_px <= 0:
+        raise ConfigError("height_px", f"must be a positive whole number, got {height_px!r}")
+    fig = Figure(figsize=(width_px / dpi, height_px / dpi), dpi=dpi)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig, out_path: Path, dpi) -> Path:
+    fig.tight_layout()
     with atomic_path(out_path, suffix=".png") as tmp:
         fig.savefig(tmp, format="png", dpi=dpi)
     return out_path
