@@ -5,7 +5,7 @@
         [--holdout-s 20] [--representation expmap|euler] [--threshold-cm X] [--train-seeds 0 1]
         [--gen-seeds 3] [--config CFG.toml] [--set KEY=VALUE ...] [--fps 30] [--style-model STYLE ...]
         [--calibrate-emphasis] [--emphasis-scales S ...] [--max-excess PCT]
-        [--variance-gains G ...] [--without-limit] [--shared-rest] [--json OUT.json]
+        [--variance-gains G ...] [--without-limit] [--shared-rest] [--centre-kept] [--json OUT.json]
 
 Per fold (:mod:`gesturegen.evaluation.folds`): ``prepare`` with the fold's validation blocks
 held out (one per take with speech; a mirror's pieces at the same times never train), the
@@ -37,14 +37,15 @@ COLUMNS = ("r", "r_min", "std_pct", "hellinger", "max_excess_pct", "max_accel_ra
 
 def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, style_models=(),
              calibrate: bool = False, calibrate_kw: dict | None = None, variance_gains=(),
-             unlimited: bool = False, shared_rest: bool = False) -> list[dict]:
+             unlimited: bool = False, shared_rest: bool = False, centre_kept: bool = False) -> list[dict]:
     """The fold's rows: the model trained on the fold's corpus; with ``calibrate`` the same
     model with its emphasis strength calibrated per style on the fold's training speech
     (:func:`gesturegen.evaluation.calibration.calibrate_emphasis`); for each of
     ``variance_gains`` the same model with its variance compensation calibrated on that speech
     with that largest gain (:func:`~gesturegen.evaluation.calibration.calibrate_variance`),
     then its pause pose and pace per style and its emphasis strength (as ``gesturegen train``
-    does; with ``shared_rest`` also without them); with ``unlimited`` the model (and
+    does; with ``shared_rest`` also without them; with ``centre_kept`` also with the
+    compensation's centre left where the model's output has it); with ``unlimited`` the model (and
     with ``calibrate`` the model calibrated) without the soft limit to the training range; and
     with ``style_models``
     (styles) the same model with, for each, a model trained on that style's pieces alone
@@ -74,12 +75,15 @@ def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, st
     o = one_step_prediction(corpus, model)
     out = [_rows(fold, train_seed, "shared", holdout_quality(corpus, model, seeds=range(gen_seeds)), o, seconds)]
 
-    def calibrated_row(base, name: str, gain: float | None = None, pause_pose: bool = False) -> dict:
+    def calibrated_row(base, name: str, gain: float | None = None, pause_pose: bool = False,
+                       match_mean: bool = True) -> dict:
         """``base`` with its emphasis calibrated on the fold's training speech (with ``gain``,
-        its pose spread up to that gain first; with ``pause_pose``, each style's pause pose and
-        pace next, as ``gesturegen train`` does), measured."""
+        its pose spread up to that gain first, its centre moved to the person's mean unless not
+        ``match_mean``; with ``pause_pose``, each style's pause pose and pace next, as
+        ``gesturegen train`` does), measured."""
         t0 = time.perf_counter()
-        widened, variance_report = (base, None) if gain is None else calibrate_variance(corpus, base, max_gain=gain)
+        widened, variance_report = ((base, None) if gain is None else
+                                    calibrate_variance(corpus, base, max_gain=gain, match_mean=match_mean))
         if pause_pose:
             widened, _ = calibrate_pause_pose(corpus, widened)
             widened, _ = calibrate_pause_pace(corpus, widened)
@@ -102,6 +106,9 @@ def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, st
             out.append(calibrated_row(free, "calibrated, no limit"))
     for gain in variance_gains:
         out.append(calibrated_row(model, f"variance <= {gain:g}, calibrated", float(gain), pause_pose=True))
+        if centre_kept:
+            out.append(calibrated_row(model, f"variance <= {gain:g}, centre kept, calibrated", float(gain),
+                                      pause_pose=True, match_mean=False))
         if shared_rest:
             out.append(calibrated_row(model, f"variance <= {gain:g}, calibrated, shared rest pose", float(gain)))
     if style_models:
@@ -133,6 +140,8 @@ def _rows(fold, train_seed: int, model: str, q: dict, o: dict, seconds: float) -
                  "original_r": t["reference"]["original"]["r"],
                  "original_above_head_pct": t["reference"]["original"].get("above_head_pct", float("nan")),
                  "mismatched_r": t["reference"].get("mismatched", {}).get("r", float("nan")),
+                 "height_w1_cm": _finite_mean(r["height_w1_cm"] for r in t["seeds"]),
+                 "spread_w1_cm": _finite_mean(r["spread_w1_cm"] for r in t["seeds"]),
                  "pause_ratio": _finite_mean(r["pause_ratio"] for r in t["seeds"]),
                  "original_pause_ratio": t["reference"]["original"]["pause_ratio"],
                  "pauses_to_rest_pct": _finite_mean(r["pauses_to_rest_pct"] for r in t["seeds"]),
@@ -161,17 +170,20 @@ def _elsewhere_columns(reference: dict) -> dict:
     their synchrony with their own speech, the std as a share of the original's."""
     e = reference.get("elsewhere")
     if e is None:
-        return {"elsewhere_own_r": float("nan"), "elsewhere_std_pct": float("nan"),
-                "elsewhere_hellinger": float("nan"), "elsewhere_above_head_pct": float("nan")}
+        return {name: float("nan") for name in ELSEWHERE_COLUMNS}
     return {"elsewhere_own_r": e["median"].get("own_r", float("nan")),
             "elsewhere_std_pct": float(100 * e["median"]["speed_std_cm_s"] / reference["original"]["speed_std_cm_s"]),
             "elsewhere_hellinger": e["median"]["hellinger_speed"],
-            "elsewhere_above_head_pct": e["median"].get("above_head_pct", float("nan"))}
+            "elsewhere_above_head_pct": e["median"].get("above_head_pct", float("nan")),
+            "elsewhere_height_w1_cm": e["median"].get("height_w1_cm", float("nan")),
+            "elsewhere_spread_w1_cm": e["median"].get("spread_w1_cm", float("nan"))}
 
 
+ELSEWHERE_COLUMNS = ("elsewhere_own_r", "elsewhere_std_pct", "elsewhere_hellinger", "elsewhere_above_head_pct",
+                     "elsewhere_height_w1_cm", "elsewhere_spread_w1_cm")
 TAKE_COLUMNS = ("r", "r_min", "std_pct", "hellinger", "max_excess_pct", "above_head_pct", "original_r",
-                "original_above_head_pct", "mismatched_r", "elsewhere_own_r", "elsewhere_std_pct",
-                "elsewhere_hellinger", "elsewhere_above_head_pct", "pause_ratio", "original_pause_ratio",
+                "original_above_head_pct", "mismatched_r", "height_w1_cm", "spread_w1_cm",
+                *ELSEWHERE_COLUMNS, "pause_ratio", "original_pause_ratio",
                 "pauses_to_rest_pct", "original_pauses_to_rest_pct")
 
 
@@ -244,6 +256,9 @@ def main(argv=None) -> int:
     ap.add_argument("--shared-rest", action="store_true",
                     help="with --variance-gains, also measure the calibrated model without the pause pose and "
                          "pace per style (every style resting in the corpus's one rest pose, at one pace)")
+    ap.add_argument("--centre-kept", action="store_true",
+                    help="with --variance-gains, also measure the calibrated model with the pose spread's "
+                         "centre left at the model's own mean (not moved to the person's)")
     ap.add_argument("--json", type=Path, default=None, help="write the rows and settings here")
     args = ap.parse_args(argv)
     calibrate_kw = {k: v for k, v in (("scales", args.emphasis_scales), ("max_excess_pct", args.max_excess))
@@ -261,7 +276,8 @@ def main(argv=None) -> int:
                 got = run_fold(fold, cfg=cfg, train_seed=seed, gen_seeds=args.gen_seeds, prepare_kw=prepare_kw,
                                style_models=tuple(args.style_models), calibrate=args.calibrate_emphasis,
                                calibrate_kw=calibrate_kw, variance_gains=tuple(args.variance_gains),
-                               unlimited=args.without_limit, shared_rest=args.shared_rest)
+                               unlimited=args.without_limit, shared_rest=args.shared_rest,
+                               centre_kept=args.centre_kept)
                 rows.extend(got)
                 blocks = ", ".join(f"{name} {a:.1f}-{b:.1f} s" for name, (a, b) in fold.blocks.items())
                 for row in got:

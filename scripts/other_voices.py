@@ -20,8 +20,9 @@ prosody-matched correlation draw, retiming and rest, smoothing):
   than 1.5 s in which the arms come to rest (summed wrist speed under 20 cm/s later than 1 s
   in). On the held-out ZEGGS spans beside the person's own, there and in the same take before
   the span (the speech the model learned from).
-* **Hand height**: the share of frames with a wrist above the head joint; on the held-out
-  spans beside the person's.
+* **Hand height and spread**: the share of frames with a wrist above the head joint, the
+  median height of the higher wrist and the median horizontal distance of the wrists; on the
+  held-out spans beside the person's, for the other speakers beside the model's training motion.
 * **Silence**: 5 s of digital silence put into the BEAT2 speech at 30 s, and a file of 5 s of
   silence alone: the share of the frames from 1.5 s into the silence to 0.4 s before its end
   (when the arms leave rest for the next words) at rest, i.e. summed wrist speed under
@@ -119,7 +120,8 @@ def _behaviour(model, motion, pros, fps, pause):
     w, pause = w[:n], pause[:n]
     share, count = B.pauses_coming_to_rest(w, pause, fps=fps)
     return {"pause_ratio": B.pause_speed_ratio(w, pause, fps=fps), "to_rest": share, "long_pauses": count,
-            "above_head": B.above_head_share(w, _head(motion)[:n])}
+            "above_head": B.above_head_share(w, _head(motion)[:n]),
+            "height": float(np.median(w[:, :, 1].max(axis=1))), "spread": float(np.median(B.wrist_spread(w)))}
 
 
 def _fmt(x, spec=".2f"):
@@ -185,15 +187,16 @@ def main(argv=None) -> int:
     # -------------------------------------------------------------- other speakers
     lines += ["## Other speakers", "",
               "| speech | s | r generated, per seed | mean | r mismatched real motion | pause/speech speed "
-              "(45 dB) | (relative pauses) | long pauses to rest | wrist above head |",
-              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+              "(45 dB) | (relative pauses) | long pauses to rest | wrist above head | higher wrist cm | "
+              "wrist spread cm |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     voices = [args.data / "beat2" / "2_scott_0_2_2.wav", args.data / "beat2" / "2_scott_0_1_1.wav",
               REPO / "examples" / "hello.wav"]
     from gesturegen.evaluation.metrics import summed_wrist_speed
 
     for path in voices:
         if not path.is_file():
-            lines.append(f"| {path.name} | missing | | | | | | | |")
+            lines.append(f"| {path.name} | missing | | | | | | | | | |")
             continue
         x, sr = load_audio(path)
         pros = _intensity(model, x, sr)
@@ -211,7 +214,13 @@ def main(argv=None) -> int:
         lines.append(f"| {path.name} | {x.size / sr:.1f} | {' / '.join(_fmt(r['r']) for r in rows)} | "
                      f"{_fmt(_mean(rows, 'r'))} | {_fmt(mism)} | {_fmt(_mean(rows, 'pause_ratio'))} | "
                      f"{_fmt(_mean(rels, 'pause_ratio'))} | {_fmt(100 * _mean(rels, 'to_rest'), '.0f')} % of "
-                     f"{rels[0]['long_pauses']} | {_fmt(100 * _mean(rows, 'above_head'), '.1f')} % |")
+                     f"{rels[0]['long_pauses']} | {_fmt(100 * _mean(rows, 'above_head'), '.1f')} % | "
+                     f"{_fmt(_mean(rows, 'height'), '.0f')} | {_fmt(_mean(rows, 'spread'), '.0f')} |")
+    ref = (model.corpus_summary or {}).get("motion_reference")
+    if ref:
+        mid = ref["percentiles"].index(50)
+        lines.append(f"| the model's training motion | | | | | | | | {100 * ref['above_head_share']:.1f} % | "
+                     f"{ref['higher_wrist_height'][mid]:.0f} | {ref['wrist_spread'][mid]:.0f} |")
 
     # BEAT2 0_1_1: the person's own motion, on angular speed
     npz = args.data / "beat2" / "2_scott_0_1_1.npz"
@@ -232,8 +241,9 @@ def main(argv=None) -> int:
 
     # -------------------------------------------------------------- held-out ZEGGS spans
     lines += ["", "## Held-out ZEGGS spans (last 20 s), beside the person", "",
-              "| take | motion | r | pause/speech speed (45 dB) | long pauses to rest | wrist above head |",
-              "| --- | --- | --- | --- | --- | --- |"]
+              "| take | motion | r | pause/speech speed (45 dB) | long pauses to rest | wrist above head | "
+              "higher wrist cm | wrist spread cm |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for take, (m_real, x, sr, style) in held.items():
         pros = _intensity(model, x, sr)
         quiet = pros.intensity_db < PAUSE_DB
@@ -253,15 +263,19 @@ def main(argv=None) -> int:
         usual["r"] = _r(pros_before.intensity_db, summed_wrist_speed(_wrists(model, m_before), fps=fps), fps)
         lines.append(f"| {take} | the person, before the span ({m_before.n_frames / fps:.0f} s) | {_fmt(usual['r'])} | "
                      f"{_fmt(usual['pause_ratio'], '.3f')} | {_fmt(100 * usual['to_rest'], '.0f')} % of "
-                     f"{usual['long_pauses']} | {_fmt(100 * usual['above_head'], '.1f')} % |")
+                     f"{usual['long_pauses']} | {_fmt(100 * usual['above_head'], '.1f')} % | "
+                     f"{_fmt(usual['height'], '.0f')} | {_fmt(usual['spread'], '.0f')} |")
         # three decimals: the bar is within 25 % of the person's ratio, and 0.32 x 1.25 is 0.40
         lines.append(f"| {take} | the person | {_fmt(real['r'])} | {_fmt(real['pause_ratio'], '.3f')} | "
                      f"{_fmt(100 * real['to_rest'], '.0f')} % of {real['long_pauses']} | "
-                     f"{_fmt(100 * real['above_head'], '.1f')} % |")
+                     f"{_fmt(100 * real['above_head'], '.1f')} % | {_fmt(real['height'], '.0f')} | "
+                     f"{_fmt(real['spread'], '.0f')} |")
         lines.append(f"| {take} | generated ({style}) | {' / '.join(_fmt(r['r']) for r in rows)} | "
                      f"{' / '.join(_fmt(r['pause_ratio'], '.3f') for r in rows)} | "
                      f"{' / '.join(_fmt(100 * r['to_rest'], '.0f') for r in rows)} % | "
-                     f"{_fmt(100 * _mean(rows, 'above_head'), '.1f')} % |")
+                     f"{_fmt(100 * _mean(rows, 'above_head'), '.1f')} % | "
+                     f"{' / '.join(_fmt(r['height'], '.0f') for r in rows)} | "
+                     f"{' / '.join(_fmt(r['spread'], '.0f') for r in rows)} |")
 
     # -------------------------------------------------------------- silence
     lines += ["", "## Silence", ""]

@@ -92,7 +92,7 @@ def test_the_pause_pose_travels_with_the_model(styles, tmp_path):
     import json
 
     meta = json.loads((tmp_path / "m" / "model.json").read_text())
-    assert meta["format_version"] == 5 and sorted(meta["pause_pose"]) == ["Neutral", "Speech"]
+    assert meta["format_version"] == 6 and sorted(meta["pause_pose"]) == ["Neutral", "Speech"]
     meta["format_version"] = 4
     del meta["pause_pose"]
     (tmp_path / "m" / "model.json").write_text(json.dumps(meta))

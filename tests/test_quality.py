@@ -51,3 +51,23 @@ def test_crbm_prediction_is_its_own_predict(split):
     assert res["crbm"] < 0.5 * res["repeat_last_frame"], res
     table = format_one_step(res)
     assert "held out" in table and "in-sample" in table and f"{res['crbm']:.4f}" in table
+
+
+def test_hand_distributions_known_answers():
+    from gesturegen.evaluation.quality import hand_distributions
+
+    rng = np.random.default_rng(0)
+    person = rng.normal(0.0, 5.0, size=(400, 2, 3))
+    person[:, :, 1] += 110.0                                  # Y up: hands near 110 cm
+    person[:, 1, 0] += 50.0                                   # the left wrist 50 cm to the side
+    raised = person.copy()
+    raised[:, :, 1] += 12.0                                   # every frame 12 cm higher, same spread
+    got = hand_distributions(raised, person)
+    assert got["height_w1_cm"] == pytest.approx(12.0, abs=1e-9)   # a shift moves every frame by it
+    assert got["spread_w1_cm"] == pytest.approx(0.0, abs=1e-9)
+    assert got["height_median_cm"] == pytest.approx(hand_distributions(person, person)["height_median_cm"] + 12.0)
+    wide = person.copy()
+    wide[:, 1, 0] += 20.0                                     # the wrists 20 cm further apart
+    got = hand_distributions(wide, person)
+    assert got["height_w1_cm"] == pytest.approx(0.0, abs=1e-9)
+    assert 18.0 < got["spread_w1_cm"] < 20.5 and 65 < got["spread_median_cm"] < 75

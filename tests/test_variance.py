@@ -61,6 +61,23 @@ def test_the_scaling_is_an_affine_map_about_its_centre():
         s.apply(np.zeros((4, 3)))
 
 
+def test_a_target_moves_the_centre():
+    s = VarianceScaling(np.array([1.0, -2.0]), np.array([2.0, 0.5]), np.array([0.0, 1.0]))
+    z = np.array([[1.0, -2.0], [2.0, 0.0]])
+    np.testing.assert_allclose(s.apply(z), [[0.0, 1.0], [2.0, 2.0]])     # target + gain (z - centre)
+    np.testing.assert_allclose(s.shift, [-1.0, 3.0])
+    back = VarianceScaling.from_dict(json.loads(json.dumps(s.to_dict())))
+    np.testing.assert_array_equal(back.target, s.target)
+    # a format-5 scaling (no target) keeps its centre where it is
+    old = VarianceScaling.from_dict({"centre": [1.0, -2.0], "gain": [2.0, 0.5]})
+    np.testing.assert_array_equal(old.target, old.centre)
+    np.testing.assert_array_equal(old.shift, [0.0, 0.0])
+    with pytest.raises(ConfigError, match="finite"):
+        VarianceScaling(np.zeros(2), np.ones(2), np.array([0.0, np.inf]))
+    with pytest.raises(ConfigError, match="equal"):
+        VarianceScaling(np.zeros(2), np.ones(2), np.zeros(3))
+
+
 @pytest.mark.parametrize("centre, gain, match", [
     ([0.0, 0.0], [1.0, 0.0], "every gain must be a number > 0"),
     ([0.0, np.nan], [1.0, 1.0], "must be finite"),
@@ -129,14 +146,14 @@ def test_the_scaling_is_kept_in_the_model_folder(model, wav, tmp_path, capsys):
     scaled = model.with_variance_scaling({"Neutral": s})
     scaled.save(tmp_path / "m")
     meta = json.loads((tmp_path / "m" / "model.json").read_text())
-    assert meta["format_version"] == 5 and list(meta["variance_scaling"]) == ["Neutral"]
+    assert meta["format_version"] == 6 and list(meta["variance_scaling"]) == ["Neutral"]
     back = GestureModel.load(tmp_path / "m")
     np.testing.assert_array_equal(back.variance_scaling["Neutral"].gain, s.gain)
     np.testing.assert_array_equal(generate(back, wav, seed=1).values, generate(scaled, wav, seed=1).values)
     assert back.describe()["variance_gain"]["Neutral"]["max"] == pytest.approx(1.4)
     assert main(["info", str(tmp_path / "m")]) == 0
     printed = capsys.readouterr().out
-    assert "variance    Neutral x0.80-1.40 (median 1.10)" in printed
+    assert "variance    Neutral x0.80-1.40 (median 1.10)" in printed      # no target: the centre stays
     assert "range       kept: no arm feature goes more than 5 % of its training range beyond it" in printed
     # a model written before the scaling existed (format 3, no entry) loads without one
     meta["format_version"] = 3
@@ -171,10 +188,45 @@ def test_calibration_brings_the_outputs_spread_to_the_persons(corpus):
         widened = model.variance_scaling[style].apply(z)
         assert np.median(widened.std(axis=0)[moving] / z.std(axis=0)[moving]) > 1.1
     assert "| Speech |" in format_variance(report) and "| Neutral |" in format_variance(report)
+    kept, rep = calibrate_variance(corpus, calm, seeds=(0, 1), max_gain=3.0, match_mean=False)
+    assert all(np.all(np.asarray(g["shift"]) == 0) for g in rep["styles"].values())
+    for style in report["styles"]:
+        np.testing.assert_array_equal(kept.variance_scaling[style].gain, model.variance_scaling[style].gain)
     bounded, rep = calibrate_variance(corpus, calm, seeds=(0,), max_gain=1.2)
     assert all(max(g["gain"]) <= 1.2 + 1e-12 and min(g["gain"]) >= 1 / 1.2 - 1e-12 for g in rep["styles"].values())
     with pytest.raises(ValueError, match="max_gain"):
         calibrate_variance(corpus, calm, max_gain=0.5)
+
+
+def test_calibration_moves_the_outputs_mean_in_speech_to_the_persons(corpus):
+    from gesturegen.audio.prosody import extract_prosody
+    from gesturegen.evaluation.heldout import audio_span, prosody_config
+    from gesturegen.evaluation.speech_only import pause_frames
+
+    # a model whose poses sit off the person's: trained briefly, and its output shifted
+    calm = train(corpus, tiny_config(crbm__epochs=5, fcrbm__epochs=5), seed=1, progress=False)
+    seeds = (0, 1)
+    model, report = calibrate_variance(corpus, calm, seeds=seeds, max_gain=3.0)
+    recs = {r.stem: r for r in corpus.recordings}
+    for style, got in report["styles"].items():
+        assert 0 < got["speech_frames"] <= got["frames"]
+        gen = calm.for_style(style)
+        made, real = [], []
+        segs = [s for s in corpus.train_segments(paired=True) if recs[s.recording].style == style]
+        for k, seg in enumerate(segs):                      # the calibration's own speech and seeds
+            clip, sr = audio_span(recs[seg.recording], seg.start_frame, seg.n_frames, corpus.fps)
+            pros = extract_prosody(clip, sr=sr, fps=corpus.fps, config=prosody_config(corpus), n_frames=seg.n_frames)
+            talk = ~pause_frames(pros.pitch_hz, pros.intensity_db, fps=corpus.fps)
+            person = gen.normalise(seg.motion)
+            for s in seeds:
+                z = generate_features(gen, clip, sr=sr, seed=1000 * s + k, correlation="random", style=style)
+                n = min(z.shape[0], person.shape[0], talk.size)
+                made.append(model.variance_scaling[style].apply(z[:n])[talk[:n]])
+                real.append(person[:n][talk[:n]])
+        made, real = np.concatenate(made), np.concatenate(real)
+        # the scaled output's mean in speech is the person's there, to rounding
+        np.testing.assert_allclose(made.mean(axis=0), real.mean(axis=0), atol=1e-9)
+        assert np.max(np.abs(got["shift"])) > 0.05             # and it had to move to get there
 
 
 def test_the_cli_generates_with_the_scaling_unless_told_not_to(model, wav, tmp_path, capsys):

@@ -87,7 +87,7 @@ def _in_style_model(model, style: str, change):
 
 
 def calibrate_variance(corpus, model, *, seeds=CALIBRATION_SEEDS, max_gain: float = MAX_VARIANCE_GAIN,
-                       gibbs_steps: int = GIBBS_STEPS):
+                       gibbs_steps: int = GIBBS_STEPS, match_mean: bool = True):
     """Set each style's global-variance compensation on the training speech of ``corpus``.
 
     For every style of ``model`` with training speech in ``corpus``: the model's own output
@@ -96,44 +96,59 @@ def calibrate_variance(corpus, model, *, seeds=CALIBRATION_SEEDS, max_gain: floa
     uniformly, as :func:`~gesturegen.evaluation.quality.training_check` draws them), against
     the person's arm features on the same segments in the same units. Per feature: ``centre``
     the output's mean, ``gain`` the person's standard deviation over the output's, clipped to
-    ``[1 / max_gain, max_gain]``.
+    ``[1 / max_gain, max_gain]``; with ``match_mean``, ``target`` such that the scaled
+    output's mean over the speech frames (those not in a pause,
+    :func:`~gesturegen.evaluation.speech_only.pause_frames`) is the person's there. Only the
+    speech frames set the mean: in pauses the rest stage takes the arms to the style's pause
+    pose, whatever the model makes there.
 
     Returns
     -------
     (model, report)
         A copy of ``model`` with the scalings (``model.variance_scaling``; a style with a model
         of its own gets it there), and per style the feature names, the person's and the
-        output's standard deviations, the gains and the frames measured.
+        output's standard deviations, the gains, the ``shift`` of the centre (normalised units)
+        and the frames measured.
     """
     if not (isinstance(max_gain, (int, float)) and not isinstance(max_gain, bool) and max_gain >= 1):
         raise ValueError(f"max_gain must be a number >= 1, got {max_gain!r}")
     fps = float(corpus.fps)
     recs = {r.stem: r for r in corpus.recordings}
+    pcfg = prosody_config(corpus)
     cache: dict = {}
-    report: dict = {"seeds": [int(s) for s in seeds], "max_gain": float(max_gain), "styles": {}}
+    report: dict = {"seeds": [int(s) for s in seeds], "max_gain": float(max_gain), "match_mean": bool(match_mean),
+                    "styles": {}}
     out = model
     for style in model.styles:
         segs = [s for s in corpus.train_segments(paired=True) if recs[s.recording].style == style]
         if not segs:
             continue
         gen_model = model.for_style(style)
-        real, made = [], []
+        real, made, speech = [], [], []
         for k, seg in enumerate(segs):
             clip, sr = audio_span(recs[seg.recording], seg.start_frame, seg.n_frames, fps, cache=cache)
             person = gen_model.normalise(seg.motion)
+            pros = extract_prosody(clip, sr=sr, fps=fps, config=pcfg, n_frames=seg.n_frames)
+            talking = ~pause_frames(pros.pitch_hz, pros.intensity_db, fps=fps)
             for s in seeds:
                 z = generate_features(gen_model, clip, sr=sr, seed=1000 * int(s) + k, correlation="random",
                                       gibbs_steps=gibbs_steps, style=style)
-                n = min(z.shape[0], person.shape[0])
+                n = min(z.shape[0], person.shape[0], talking.size)
                 made.append(z[:n])
                 real.append(person[:n])
-        real, made = np.concatenate(real), np.concatenate(made)
+                speech.append(talking[:n])
+        real, made, speech = np.concatenate(real), np.concatenate(made), np.concatenate(speech)
         sd_real, sd_made = real.std(axis=0), made.std(axis=0)
         gain = np.clip(sd_real / np.maximum(sd_made, 1e-12), 1.0 / max_gain, max_gain)
-        scaling = VarianceScaling(made.mean(axis=0), gain)
+        centre = made.mean(axis=0)
+        target = centre
+        if match_mean and speech.any():
+            target = real[speech].mean(axis=0) - gain * (made[speech].mean(axis=0) - centre)
+        scaling = VarianceScaling(centre, gain, target)
         report["styles"][style] = {"features": list(gen_model.arm_space.feature_names),
                                    "person_std": [float(v) for v in sd_real], "model_std": [float(v) for v in sd_made],
-                                   "gain": [float(v) for v in gain], "frames": int(made.shape[0])}
+                                   "gain": [float(v) for v in gain], "shift": [float(v) for v in scaling.shift],
+                                   "frames": int(made.shape[0]), "speech_frames": int(speech.sum())}
         out = _in_style_model(out, style, lambda m, sc=scaling, st=style: m.with_variance_scaling({st: sc}))
     return out, report
 
@@ -292,13 +307,15 @@ def format_variance(report: dict) -> str:
     """:func:`calibrate_variance`'s report as a Markdown table: per style, the ratio of the
     model's standard deviation to the person's (its median and range over the features) and
     the gains."""
-    lines = ["| style | frames | model std / person's (median, range) | gain (median, range) |",
-             "| --- | --- | --- | --- |"]
+    lines = ["| style | frames | model std / person's (median, range) | gain (median, range) | "
+             "centre moved by (median, largest) |", "| --- | --- | --- | --- | --- |"]
     for style, got in report["styles"].items():
         ratio = np.asarray(got["model_std"]) / np.maximum(np.asarray(got["person_std"]), 1e-12)
         gain = np.asarray(got["gain"])
+        shift = np.abs(np.asarray(got.get("shift", [0.0])))
         lines.append(f"| {style} | {got['frames']} | {np.median(ratio):.2f} ({ratio.min():.2f}-{ratio.max():.2f}) | "
-                     f"{np.median(gain):.2f} ({gain.min():.2f}-{gain.max():.2f}) |")
+                     f"{np.median(gain):.2f} ({gain.min():.2f}-{gain.max():.2f}) | "
+                     f"{np.median(shift):.2f}, {shift.max():.2f} |")
     return "\n".join(lines)
 
 

@@ -25,14 +25,20 @@ the person's on the same stretch (for a skeleton with a joint named ``Head``); a
 behave in the stretch's pauses (as ``gesturegen evaluate-speech`` measures them: runs of at
 least 0.3 s more than 20 dB under the speech level): ``pause_ratio``, the summed wrist speed
 in pauses over that in speech, and ``pauses_to_rest_pct``, the share of the pauses longer
-than 1.5 s in which the arms come to rest (:mod:`.behaviour`; NaN without such a pause).
+than 1.5 s in which the arms come to rest (:mod:`.behaviour`; NaN without such a pause); and
+the distributions of the higher wrist's height and of the wrists' horizontal spread
+(:func:`gesturegen.data.summary.wrist_spread`): their medians, ``height_median_cm`` and
+``spread_median_cm``, and how far each is from the person's on the same stretch,
+``height_w1_cm`` and ``spread_w1_cm``: the Wasserstein-1 (earth mover's) distance, in cm, the
+mean distance a frame's value must move to turn one distribution into the other.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.stats import wasserstein_distance
 
-from ..data.summary import HEAD_JOINT, above_head_share
+from ..data.summary import HEAD_JOINT, UP_AXIS, above_head_share, wrist_spread
 from ..defaults import GIBBS_STEPS
 from ..generation.generate import at_frame_rate, generator_for
 from ..generation.smoothing import wrist_acceleration
@@ -62,6 +68,16 @@ def pause_behaviour(wrists: np.ndarray, pause: np.ndarray, *, fps: float, rest_h
             "pauses_to_rest_pct": 100 * share}
 
 
+def hand_distributions(wrists: np.ndarray, person: np.ndarray) -> dict:
+    """Medians of the higher wrist's height and the wrists' spread of wrist positions (F, 2, 3)
+    and their Wasserstein-1 distances to those of ``person`` (F', 2, 3) (module docstring)."""
+    height = np.asarray(wrists)[:, :, UP_AXIS].max(axis=1)
+    spread = wrist_spread(wrists)
+    return {"height_median_cm": float(np.median(height)), "spread_median_cm": float(np.median(spread)),
+            "height_w1_cm": float(wasserstein_distance(height, np.asarray(person)[:, :, UP_AXIS].max(axis=1))),
+            "spread_w1_cm": float(wasserstein_distance(spread, wrist_spread(person)))}
+
+
 def _mean_of(values) -> float:
     """The mean of the finite values (NaN when none is)."""
     v = np.asarray(list(values), dtype=np.float64)
@@ -84,7 +100,7 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_
     Returns
     -------
     dict with ``reference`` (per condition of :data:`REFERENCE_CONDITIONS`: r, lag, speed
-    std, Hellinger, hand height, ``pause_ratio`` and ``pauses_to_rest_pct``, averaged over
+    std, Hellinger, hand height and spread, ``pause_ratio`` and ``pauses_to_rest_pct``, averaged over
     held-out takes, the finite values only; and ``elsewhere``, the person elsewhere:
     ``median``, ``min`` and ``max`` rows of the same measures and of ``own_r``,
     ``own_pause_ratio`` and ``own_pauses_to_rest_pct``, and the number of ``windows``),
@@ -119,7 +135,8 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_
         st, kw = stretches[k], kws[k]
         ref = refs[k] if n == st["n_frames"] else reference_histograms(st["positions"]["original"][:n], **kw)
         return dict(_row(clip_metrics(pos, ref, st["intensity_db"][:n], noise_floor_db=st["noise_floor_db"], **kw)),
-                    **pause_behaviour(pos, pauses[k][:n], fps=fps, rest_height=rest_height))
+                    **pause_behaviour(pos, pauses[k][:n], fps=fps, rest_height=rest_height),
+                    **hand_distributions(pos, st["positions"]["original"][:n]))
 
     def mean(rows: list[dict]) -> dict:
         return {name: _mean_of(r[name] for r in rows) for name in rows[0]}
@@ -235,16 +252,24 @@ def _elsewhere_summary(stretch: dict, measure, fps: float, rest_height: float | 
 
 def _quality_rows(reference: dict, seeds: list[dict], long_pauses: int | None = None) -> list[str]:
     lines = ["| motion | r (best lag) | lag s | wrist-speed std cm/s | Hellinger speed | outside range % "
-             "| max excess % | max accel / threshold | hand above head % | pause / speech speed | "
+             "| max excess % | max accel / threshold | hand above head % | higher wrist cm (distance) | "
+             "wrist spread cm (distance) | pause / speech speed | "
              f"long pauses at rest %{'' if long_pauses is None else f' (of {long_pauses})'} |",
-             "|" + " --- |" * 11]
+             "|" + " --- |" * 13]
 
     def num(r: dict, name: str, digits: int) -> str:
         v = r.get(name)
         return "" if v is None else "n/a" if not np.isfinite(v) else f"{v:.{digits}f}"
 
+    def hands(r: dict, what: str) -> str:
+        if f"{what}_median_cm" not in r:
+            return ""
+        w1 = r.get(f"{what}_w1_cm")
+        return num(r, f"{what}_median_cm", 1) + ("" if w1 is None or w1 == 0 else f" ({w1:.1f})")
+
     def tail(r: dict) -> str:
-        return f"{num(r, 'above_head_pct', 1)} | {num(r, 'pause_ratio', 3)} | {num(r, 'pauses_to_rest_pct', 0)} |"
+        return (f"{num(r, 'above_head_pct', 1)} | {hands(r, 'height')} | {hands(r, 'spread')} | "
+                f"{num(r, 'pause_ratio', 3)} | {num(r, 'pauses_to_rest_pct', 0)} |")
 
     for c, r in reference.items():
         if c == "elsewhere":
@@ -264,9 +289,10 @@ def _quality_rows(reference: dict, seeds: list[dict], long_pauses: int | None = 
         lines.append(f"| the person elsewhere, with this speech: median of {e['windows']} windows "
                      f"(lowest to highest) | {spread('r', 3)} | | {spread('speed_std_cm_s', 1)} | "
                      f"{spread('hellinger_speed', 3)} | | | | {spread('above_head_pct', 1)} | "
+                     f"distance {spread('height_w1_cm', 1)} | distance {spread('spread_w1_cm', 1)} | "
                      f"{spread('pause_ratio', 3)} | |")
         if "own_r" in mid:
-            lines.append(f"| the person elsewhere, with their own speech | {spread('own_r', 3)} | | | | | | | | "
+            lines.append(f"| the person elsewhere, with their own speech | {spread('own_r', 3)} | | | | | | | | | | "
                          f"{spread('own_pause_ratio', 3)} | {spread('own_pauses_to_rest_pct', 0)} |")
     for r in seeds:
         lines.append(f"| generated, seed {r['seed']} | {r['r']:.3f} | {r['lag_s']:+.2f} | {r['speed_std_cm_s']:.1f} | "

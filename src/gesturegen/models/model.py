@@ -49,10 +49,10 @@ from .ranges import FeatureRange
 from .variance import VarianceScaling
 
 FORMAT = "gesturegen-model"
-FORMAT_VERSION = 5        # 2: the arm space and label layout as objects, styles, per-frame pool styles;
+FORMAT_VERSION = 6        # 2: the arm space and label layout as objects, styles, per-frame pool styles;
 #                           3: style models, emphasis scales; 4: variance scaling per style, feature range;
-#                           5: pause pose and pause pace per style
-READABLE_VERSIONS = (1, 2, 3, 4, 5)
+#                           5: pause pose and pause pace per style; 6: the variance scaling's target
+READABLE_VERSIONS = (1, 2, 3, 4, 5, 6)
 _STYLE_PREFIX = "style{}."
 _POOL_ARRAYS = ("correlations", "prosody", "pool_style")
 
@@ -454,7 +454,9 @@ class GestureModel(ArmSpaceFields):
                 "rest_higher_wrist": (None if self.arm_space.rest_arms is None
                                       else self.higher_wrist(self.arm_space.rest_arms)),
                 "variance_gain": {st: {"min": float(v.gain.min()), "median": float(np.median(v.gain)),
-                                       "max": float(v.gain.max())}
+                                       "max": float(v.gain.max()),
+                                       "shift_median": float(np.median(np.abs(v.shift))),
+                                       "shift_max": float(np.abs(v.shift).max())}
                                   for st, v in sorted(self.variance_scaling.items())},
                 "style_models": {st: {k: v for k, v in m.describe().items() if k != "style_models"}
                                  for st, m in sorted(self.style_models.items())}}
