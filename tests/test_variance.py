@@ -154,6 +154,15 @@ def test_the_scaling_is_kept_in_the_model_folder(model, wav, tmp_path, capsys):
     assert main(["info", str(tmp_path / "m")]) == 0
     printed = capsys.readouterr().out
     assert "variance    Neutral x0.80-1.40 (median 1.10)" in printed      # no target: the centre stays
+    assert "(median) to" not in next(x for x in printed.splitlines() if x.startswith("variance"))
+    f = model.stack.n_channels
+    moved = VarianceScaling(s.centre, s.gain, s.centre + np.linspace(-0.5, 0.2, f))
+    back = GestureModel.load(model.with_variance_scaling({"Neutral": moved}).save(tmp_path / "t"))
+    np.testing.assert_array_equal(back.variance_scaling["Neutral"].target, moved.target)
+    assert back.describe()["variance_gain"]["Neutral"]["shift_max"] == pytest.approx(0.5)
+    assert main(["info", str(tmp_path / "t")]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("variance"))
+    assert "Neutral x0.80-1.40 (median 1.10) moved " in line and "(median) to 0.50" in line
     assert "range       kept: no arm feature goes more than 5 % of its training range beyond it" in printed
     # a model written before the scaling existed (format 3, no entry) loads without one
     meta["format_version"] = 3

@@ -38,12 +38,12 @@ def format_model_info(info: dict) -> str:
     if info.get("variance_gain"):
         def moved(g: dict) -> str:
             shift = g.get("shift_max", 0.0)
-            return (f", centre moved by {g['shift_median']:.2f} (at most {shift:.2f})" if shift > 0 else "")
+            return f" moved {g['shift_median']:.2f} (median) to {shift:.2f}" if shift > 0 else ""
 
-        lines.append("variance    " + ", ".join(f"{st} x{g['min']:.2f}-{g['max']:.2f} (median {g['median']:.2f}"
-                                               f"{moved(g)})" for st, g in info["variance_gain"].items())
-                     + " (spread and centre of the poses per style, in normalised units, calibrated on the "
-                       "training speech)")
+        lines.append("variance    " + "; ".join(f"{st} x{g['min']:.2f}-{g['max']:.2f} (median {g['median']:.2f})"
+                                               f"{moved(g)}" for st, g in info["variance_gain"].items())
+                     + " (spread of the poses per style and how far their centre moved to the person's, in "
+                       "normalised units; calibrated on the training speech)")
     if info.get("pause_pose"):
         rest = info.get("rest_higher_wrist")
         lines.append("pauses      " + ", ".join(f"{st} settles with the higher wrist at {p['higher_wrist']:.0f}"
