@@ -184,7 +184,11 @@ def markdown(result: dict) -> str:
                   f"(smoothing {SMOOTHING_NAMES.get(q['smooth'], 'on')}, {q['gibbs_steps']} Gibbs steps). "
                   "Outside range: share of arm feature values outside the training range of their channel; "
                   "max excess: the largest excursion beyond it, in % of that range; max accel: the largest "
-                  "wrist acceleration over the smoothing threshold.\n",
+                  "wrist acceleration over the training motion's largest at the same frame rate. Higher "
+                  "wrist and wrist spread: the "
+                  "medians of the higher wrist's height and of the wrists' horizontal distance, and in "
+                  "brackets the Wasserstein-1 distance of each distribution to the original's (cm: the "
+                  "mean distance a frame's value moves to turn one into the other).\n",
                   format_quality(q) + "\n",
                   "One-step prediction of the bottom CRBM (mean squared error per channel, normalised "
                   f"units, order {checks['one_step']['order']}): the CRBM's mean-field prediction against "
