@@ -51,7 +51,7 @@ from ..generation.generate import generate_features
 from ..models.variance import VarianceScaling
 from . import metrics as M
 from .behaviour import LONG_PAUSE_S, REST_AFTER_S, pause_runs
-from .heldout import audio_span, prosody_config
+from .heldout import prosody_config
 from .quality import training_check, training_reference
 from .speech_only import pause_frames
 
@@ -87,7 +87,7 @@ def _in_style_model(model, style: str, change):
 
 
 def calibrate_variance(corpus, model, *, seeds=CALIBRATION_SEEDS, max_gain: float = MAX_VARIANCE_GAIN,
-                       gibbs_steps: int = GIBBS_STEPS, match_mean: bool = True):
+                       gibbs_steps: int = GIBBS_STEPS, match_mean: bool = True, reference: dict | None = None):
     """Set each style's global-variance compensation on the training speech of ``corpus``.
 
     For every style of ``model`` with training speech in ``corpus``: the model's own output
@@ -100,7 +100,8 @@ def calibrate_variance(corpus, model, *, seeds=CALIBRATION_SEEDS, max_gain: floa
     output's mean over the speech frames (those not in a pause,
     :func:`~gesturegen.evaluation.speech_only.pause_frames`) is the person's there. Only the
     speech frames set the mean: in pauses the rest stage takes the arms to the style's pause
-    pose, whatever the model makes there.
+    pose, whatever the model makes there. ``reference``: the corpus's
+    :func:`~gesturegen.evaluation.quality.training_reference`, when other calibrations share it.
 
     Returns
     -------
@@ -113,30 +114,27 @@ def calibrate_variance(corpus, model, *, seeds=CALIBRATION_SEEDS, max_gain: floa
     if not (isinstance(max_gain, (int, float)) and not isinstance(max_gain, bool) and max_gain >= 1):
         raise ValueError(f"max_gain must be a number >= 1, got {max_gain!r}")
     fps = float(corpus.fps)
-    recs = {r.stem: r for r in corpus.recordings}
-    pcfg = prosody_config(corpus)
-    cache: dict = {}
+    ref = _with_pauses(corpus, training_reference(corpus) if reference is None else reference)
+    segments = corpus.train_segments(paired=True)       # in the reference's order
     report: dict = {"seeds": [int(s) for s in seeds], "max_gain": float(max_gain), "match_mean": bool(match_mean),
                     "styles": {}}
     out = model
     for style in model.styles:
-        segs = [s for s in corpus.train_segments(paired=True) if recs[s.recording].style == style]
-        if not segs:
+        style_ref = _style_reference(ref, style, fps)
+        if style_ref is None:
             continue
         gen_model = model.for_style(style)
         real, made, speech = [], [], []
-        for k, seg in enumerate(segs):
-            clip, sr = audio_span(recs[seg.recording], seg.start_frame, seg.n_frames, fps, cache=cache)
-            person = gen_model.normalise(seg.motion)
-            pros = extract_prosody(clip, sr=sr, fps=fps, config=pcfg, n_frames=seg.n_frames)
-            talking = ~pause_frames(pros.pitch_hz, pros.intensity_db, fps=fps)
+        for k, (i, (clip, sr), pause) in enumerate(zip(style_ref["segments"], style_ref["speech"],
+                                                        style_ref["pauses"])):
+            person = gen_model.normalise(segments[i].motion)
             for s in seeds:
                 z = generate_features(gen_model, clip, sr=sr, seed=1000 * int(s) + k, correlation="random",
                                       gibbs_steps=gibbs_steps, style=style)
-                n = min(z.shape[0], person.shape[0], talking.size)
+                n = min(z.shape[0], person.shape[0], pause.size)
                 made.append(z[:n])
                 real.append(person[:n])
-                speech.append(talking[:n])
+                speech.append(~pause[:n])
         real, made, speech = np.concatenate(real), np.concatenate(made), np.concatenate(speech)
         sd_real, sd_made = real.std(axis=0), made.std(axis=0)
         gain = np.clip(sd_real / np.maximum(sd_made, 1e-12), 1.0 / max_gain, max_gain)
@@ -295,8 +293,8 @@ def calibrate(corpus, model, *, seeds=CALIBRATION_SEEDS, gibbs_steps: int = GIBB
     (:func:`calibrate_pause_pace`), then, on that model, its emphasis strength
     (:func:`calibrate_emphasis`). Returns the model and ``{"variance": ..., "pause_pose": ...,
     "pause_pace": ..., "emphasis": ...}``, the four reports."""
-    model, variance = calibrate_variance(corpus, model, seeds=seeds, gibbs_steps=gibbs_steps)
     reference = training_reference(corpus)
+    model, variance = calibrate_variance(corpus, model, seeds=seeds, gibbs_steps=gibbs_steps, reference=reference)
     model, pause_pose = calibrate_pause_pose(corpus, model, reference=reference)
     model, pause_pace = calibrate_pause_pace(corpus, model, seeds=seeds, gibbs_steps=gibbs_steps, reference=reference)
     model, emphasis = calibrate_emphasis(corpus, model, seeds=seeds, gibbs_steps=gibbs_steps, reference=reference)
