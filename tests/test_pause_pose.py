@@ -60,6 +60,24 @@ def test_each_style_settles_where_its_person_does(styles):
     assert np.array_equal(model.rest_pose("Speech"), corpus.arm_space.rest_arms)
 
 
+def test_each_pause_counts_once_however_long(tmp_path):
+    # a take that opens in a stance of its own (arms raised for 4.5 s before the first words)
+    # and lowers them in its two shorter pauses between phrases: the stance has the most
+    # frames, but it is one pause of three, so the pose is the lowered one
+    speech = [(4.5, 6.0), (8.0, 9.0), (11.0, 11.8)]
+    folder = tmp_path / "take"
+    folder.mkdir()
+    raised = [(0.0, 6.0), (8.0, 9.0), (11.0, 11.8)]
+    (folder / f"{HOLDER}.bvh").write_text(_bvh_text(_motion_values(3, spans=raised), SRC_FPS))
+    sf.write(folder / f"{HOLDER}.wav", _tone_bursts(speech), SR)
+    corpus = quiet_build([folder], holdout_s=0.1, segments="whole", fps=15.0)
+    model = train(corpus, tiny_config(crbm__epochs=5, fcrbm__epochs=5), seed=0, progress=False)
+    calibrated, report = calibrate_pause_pose(corpus, model)
+    assert report["styles"]["Speech"]["long_pauses"] == 3
+    k = _channel(model, "RightArm.Zrotation")
+    assert calibrated.pause_pose["Speech"][k] == pytest.approx(0.0, abs=10.0)     # lowered, as in two of three
+
+
 def test_a_style_without_long_pauses_keeps_the_shared_rest_pose(styles):
     corpus, model, _, _ = styles
     none, report = calibrate_pause_pose(corpus, model, min_s=60.0)

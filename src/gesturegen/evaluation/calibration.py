@@ -15,9 +15,10 @@ person's does there (the pause/speech speed ratio, as ``gesturegen evaluate-spee
 them up (in ZEGGS 067, a presenter's Speech style, the higher wrist stays at 127-168 cm in
 every pause of 1.5 s or more, where the Neutral style's hangs at 91-111 cm). One rest pose
 for all styles, the corpus's (the median pose of its frames with the wrists hanging and still),
-would lower every style's hands. :func:`calibrate_pause_pose` gives each style the median
-pose of its own training motion in its long pauses, from 1 s in, where the rest stage then
-takes the arms (:mod:`gesturegen.generation.pauses`).
+would lower every style's hands. :func:`calibrate_pause_pose` gives each style the typical
+pose of its own training motion in its long pauses, from 1 s in (the median over the pauses
+of each pause's median), where the rest stage then takes the arms
+(:mod:`gesturegen.generation.pauses`).
 
 **Pose spread.** The model's output spreads less than the poses it learned from (a model
 trained to predict the next frame regresses towards the mean).
@@ -162,8 +163,11 @@ def calibrate_pause_pose(corpus, model, *, min_s: float = PAUSE_POSE_MIN_S, refe
 
     For every style with training speech in ``corpus``: the pauses of that speech as
     ``gesturegen evaluate-speech`` finds them (:func:`~gesturegen.evaluation.speech_only.pause_frames`),
-    those of at least ``LONG_PAUSE_S``, and in them the frames from ``REST_AFTER_S`` on; their
-    median arm features, decoded to degrees, are the style's pause pose
+    those of at least ``LONG_PAUSE_S``, and in them the frames from ``REST_AFTER_S`` on; per
+    arm feature, the median over the pauses of each pause's median, decoded to degrees, is the
+    style's pause pose (each pause counts once, however long, so that no one pause's stance
+    makes the pose: 067's opening, the arms spread 114 cm apart for 2.5 s before the first
+    words, gave half the Speech style's frames)
     (:meth:`~gesturegen.models.GestureModel.with_pause_pose`). A style with fewer than
     ``min_s`` seconds of such frames keeps the shared rest pose. ``reference``: the corpus's
     :func:`~gesturegen.evaluation.quality.training_reference`, when other calibrations share it.
@@ -193,8 +197,8 @@ def calibrate_pause_pose(corpus, model, *, min_s: float = PAUSE_POSE_MIN_S, refe
         frames = int(sum(h.shape[0] for h in held))
         entry = {"long_pauses": n_pauses, "frames": frames}
         if frames >= min_s * fps:
-            pose = space.codec.decode(np.median(np.concatenate(held), axis=0)[None],
-                                      reference_deg=space.neutral_arms)[0]
+            typical = np.median([np.median(h, axis=0) for h in held if h.shape[0]], axis=0)   # each pause once
+            pose = space.codec.decode(typical[None], reference_deg=space.neutral_arms)[0]
             out = _in_style_model(out, style, lambda m, p=pose, st=style: m.with_pause_pose({st: p}))
             entry["higher_wrist"] = model.higher_wrist(pose)
         report["styles"][style] = entry
