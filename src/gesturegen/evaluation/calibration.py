@@ -269,15 +269,21 @@ def calibrate_pause_pace(corpus, model, *, paces=PAUSE_PACES, seeds=CALIBRATION_
     return out, report
 
 
-def format_pause_pace(report: dict) -> str:
-    """:func:`calibrate_pause_pace`'s report as a Markdown table."""
-    lines = ["| style | pace | pause/speech speed | the person's |", "| --- | --- | --- | --- |"]
+def _grid_table(report: dict, key: str, columns: list[str], cells) -> str:
+    """A calibration grid as a Markdown table: per style and tried value of ``key`` one row,
+    the chosen value marked, then ``cells(style's entry, row)``, the cells of ``columns``."""
+    lines = ["| style | " + " | ".join([key, *columns]) + " |", "|" + " --- |" * (len(columns) + 2)]
     for style, got in report["styles"].items():
         for r in got["rows"]:
-            mark = " (chosen)" if r["pace"] == got["chosen"] else ""
-            lines.append(f"| {style} | {r['pace']:g}{mark} | {r['pause_ratio']:.3f} | "
-                         f"{got['person_pause_ratio']:.3f} |")
+            mark = " (chosen)" if r[key] == got["chosen"] else ""
+            lines.append(f"| {style} | {r[key]:g}{mark} | " + " | ".join(cells(got, r)) + " |")
     return "\n".join(lines)
+
+
+def format_pause_pace(report: dict) -> str:
+    """:func:`calibrate_pause_pace`'s report as a Markdown table."""
+    return _grid_table(report, "pace", ["pause/speech speed", "the person's"],
+                       lambda got, r: [f"{r['pause_ratio']:.3f}", f"{got['person_pause_ratio']:.3f}"])
 
 
 def format_pause_pose(report: dict) -> str:
@@ -407,11 +413,6 @@ def calibrate_emphasis(corpus, model, *, scales=EMPHASIS_SCALES, seeds=CALIBRATI
 
 def format_calibration(report: dict) -> str:
     """The grid of :func:`calibrate_emphasis` per style, as a Markdown table, the chosen scale marked."""
-    lines = ["| style | scale | Hellinger speed | speed std ratio | max excess over the training range |",
-             "| --- | --- | --- | --- | --- |"]
-    for style, got in report["styles"].items():
-        for r in got["rows"]:
-            mark = " (chosen)" if r["scale"] == got["chosen"] else ""
-            lines.append(f"| {style} | {r['scale']:g}{mark} | {r['hellinger_speed']:.3f} | "
-                         f"{r['speed_std_ratio']:.2f} | {r['max_excess_pct']:.1f} % |")
-    return "\n".join(lines)
+    return _grid_table(report, "scale", ["Hellinger speed", "speed std ratio", "max excess over the training range"],
+                       lambda got, r: [f"{r['hellinger_speed']:.3f}", f"{r['speed_std_ratio']:.2f}",
+                                       f"{r['max_excess_pct']:.1f} %"])
