@@ -85,6 +85,8 @@ def _plots(model, files, rows, tracks: dict, reference: dict | None, folder: Pat
 
     folder.mkdir(exist_ok=True)
     per_file = len(rows) // len(files)                  # rows come by file, then seed
+    # the model keeps one reference of all its training motion, every style's
+    kept_from = "the training motion" + (f" of all {len(model.styles)} styles" if len(model.styles) > 1 else "")
     for k, f in enumerate(files):
         name, seeds = Path(f).name, rows[k * per_file:(k + 1) * per_file]
         motion = tracks[(k, seeds[0].seed)]["motion"]
@@ -94,6 +96,6 @@ def _plots(model, files, rows, tracks: dict, reference: dict | None, folder: Pat
                      title=f"{name}: the model's motion, seed {seeds[0].seed}")
         runs = [(f"seed {r.seed}", tracks[(k, r.seed)]["height"], tracks[(k, r.seed)]["spread"],
                  r.above_head_share) for r in seeds]
-        plot_hands(runs, folder / f"{Path(f).stem}-hands.png", reference=reference,
+        plot_hands(runs, folder / f"{Path(f).stem}-hands.png", reference=reference, reference_label=kept_from,
                    rest_height=model.arm_space.rest_height,
                    title=f"{name}: where the hands are, the model's motion beside its training motion")

@@ -180,7 +180,8 @@ def plot_prosody(audio, out_path: str | os.PathLike, *, sr: int | None = None,
 
 
 def plot_hands(runs, out_path: str | os.PathLike, *, reference: dict | None = None,
-               rest_height: float | None = None, title: str | None = None,
+               reference_label: str = "the training motion", rest_height: float | None = None,
+               title: str | None = None,
                width_px: int = 1200, height_px: int = 450, dpi: int = 100) -> Path:
     """Plot the distributions of hand height and spread of one or more motions to a PNG.
 
@@ -197,6 +198,8 @@ def plot_hands(runs, out_path: str | os.PathLike, *, reference: dict | None = No
         :func:`gesturegen.data.summary.hand_measures` of the motion to compare with (a model's
         ``corpus_summary["motion_reference"]``, its training motion): its percentiles are drawn
         as points on the same axes.
+    reference_label : str
+        What the legend calls it.
     rest_height : float, optional
         Drawn on the height panel: the height under which a still hand counts as at rest.
     title : str, optional
@@ -227,10 +230,10 @@ def plot_hands(runs, out_path: str | os.PathLike, *, reference: dict | None = No
                     alpha=1.0 if len(runs) == 1 else 0.8, label=label)
         if reference:
             q = np.asarray(reference["percentiles"], dtype=np.float64) / 100.0
-            label = "the training motion (percentiles)"
+            label = f"{reference_label} (percentiles)"
             above = reference.get("above_head_share")
             if col == 1 and above is not None and np.isfinite(above):
-                label = f"the training motion, percentiles (a hand above the head {100 * above:.1f} %)"
+                label = f"{reference_label}, percentiles (a hand above the head {100 * above:.1f} %)"
             ax.plot(reference[key], q, "o--", color="black", markersize=5, linewidth=0.8, label=label)
         if col == 1 and rest_height is not None:
             ax.axvline(rest_height, color="0.3", linestyle=":", linewidth=0.8, label=f"at rest below {rest_height:.0f}")
