@@ -216,10 +216,10 @@ def main(argv=None) -> int:
                      f"{_fmt(_mean(rels, 'pause_ratio'))} | {_fmt(100 * _mean(rels, 'to_rest'), '.0f')} % of "
                      f"{rels[0]['long_pauses']} | {_fmt(100 * _mean(rows, 'above_head'), '.1f')} % | "
                      f"{_fmt(_mean(rows, 'height'), '.0f')} | {_fmt(_mean(rows, 'spread'), '.0f')} |")
-    ref = (model.corpus_summary or {}).get("motion_reference")
+    ref, kept_from = model.motion_reference(model.default_style)    # the style the other voices are made in
     if ref:
         mid = ref["percentiles"].index(50)
-        lines.append(f"| the model's training motion | | | | | | | | {100 * ref['above_head_share']:.1f} % | "
+        lines.append(f"| {kept_from} | | | | | | | | {100 * ref['above_head_share']:.1f} % | "
                      f"{ref['higher_wrist_height'][mid]:.0f} | {ref['wrist_spread'][mid]:.0f} |")
 
     # BEAT2 0_1_1: the person's own motion, on angular speed

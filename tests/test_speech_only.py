@@ -89,3 +89,27 @@ def test_cli_table_json_and_bad_input(tmp_path):
                               str(tmp_path / "x.json")], capture_output=True, text=True)
         assert run.returncode == 2 and run.stderr.startswith("error: ") and what in run.stderr
         assert run.stderr.count("\n") == 1 and not (tmp_path / "x.json").exists()
+
+
+def test_the_model_keeps_each_styles_training_motion_beside_all_of_it(two_styles):
+    from gesturegen.data.summary import HEAD_JOINT, hand_measures
+    from gesturegen.motion.kinematics import joint_positions
+
+    _, corpus, model = two_styles
+    space = corpus.arm_space
+    styles = {r.stem: r.style for r in corpus.recordings}
+    kept = {}
+    for style in ("Speech", "Neutral"):
+        # the reference of one style is the hand measures of that style's training frames alone
+        arms = np.concatenate([space.decode(s.motion) for s in corpus.train_segments() if styles[s.recording] == style])
+        pos = joint_positions(space.skeleton, space.merge(arms), [*space.wrist_joints, HEAD_JOINT])
+        expected = hand_measures(pos[:, :2], pos[:, 2])
+        kept[style], label = model.motion_reference(style)
+        assert label == f"the {style} style's training motion"
+        np.testing.assert_allclose(kept[style]["higher_wrist_height"], expected["higher_wrist_height"], rtol=1e-9)
+        np.testing.assert_allclose(kept[style]["wrist_spread"], expected["wrist_spread"], rtol=1e-9)
+    # the synthetic styles move differently, so their references differ; without a style, all of it
+    assert not np.allclose(kept["Speech"]["higher_wrist_height"], kept["Neutral"]["higher_wrist_height"])
+    every, label = model.motion_reference(None)
+    assert every == model.corpus_summary["motion_reference"] and label == "the training motion of all 2 styles"
+    assert model.motion_reference("Nope")[1] == "the training motion of all 2 styles"

@@ -60,23 +60,24 @@ def run(args: argparse.Namespace) -> int:
                    variance=not args.no_variance, limit=not args.no_limit)
     tracks: dict = {}
     rows = speech_report(model, files, seeds=args.seeds, style=style, tracks=tracks, **options)
-    reference = (model.corpus_summary or {}).get("motion_reference")
-    table = format_speech_report(rows, reference)
+    reference, kept_from = model.motion_reference(style)
+    table = format_speech_report(rows, reference, label=kept_from)
     sys.stdout.write(table + "\n")
     if args.output is not None:
         with atomic_open(args.output) as f:
             f.write(table + "\n")
     if args.plots is not None:
-        _plots(model, files, rows, tracks, reference, Path(args.plots))
+        _plots(model, files, rows, tracks, reference, kept_from, Path(args.plots))
     if args.json is not None:
         with atomic_open(args.json) as f:
             json.dump({"model": str(args.model or "default"), "style": style,
-                       "training_motion": reference, "rows": [asdict(r) for r in rows]}, f, indent=1,
+                       "training_motion": reference, "training_motion_of": kept_from,
+                       "rows": [asdict(r) for r in rows]}, f, indent=1,
                       allow_nan=True)
     return 0
 
 
-def _plots(model, files, rows, tracks: dict, reference: dict | None, folder: Path) -> None:
+def _plots(model, files, rows, tracks: dict, reference: dict | None, kept_from: str, folder: Path) -> None:
     """The two pictures per speech file (see ``--plots``), from the motion the table measured."""
     from ..audio.prosody import extract_prosody
     from ..evaluation.speech_only import pause_frames
@@ -85,8 +86,6 @@ def _plots(model, files, rows, tracks: dict, reference: dict | None, folder: Pat
 
     folder.mkdir(exist_ok=True)
     per_file = len(rows) // len(files)                  # rows come by file, then seed
-    # the model keeps one reference of all its training motion, every style's
-    kept_from = "the training motion" + (f" of all {len(model.styles)} styles" if len(model.styles) > 1 else "")
     for k, f in enumerate(files):
         name, seeds = Path(f).name, rows[k * per_file:(k + 1) * per_file]
         motion = tracks[(k, seeds[0].seed)]["motion"]
@@ -98,4 +97,4 @@ def _plots(model, files, rows, tracks: dict, reference: dict | None, folder: Pat
                  r.above_head_share) for r in seeds]
         plot_hands(runs, folder / f"{Path(f).stem}-hands.png", reference=reference, reference_label=kept_from,
                    rest_height=model.arm_space.rest_height,
-                   title=f"{name}: where the hands are, the model's motion beside its training motion")
+                   title=f"{name}: where the hands are, the model's motion beside {kept_from}")

@@ -107,12 +107,15 @@ def hand_measures(wrists: np.ndarray, head: np.ndarray | None) -> dict:
             "above_head_share": above}
 
 
-def motion_reference(corpus: Corpus) -> dict:
+def motion_reference(corpus: Corpus, style: str | None = None) -> dict:
     """:func:`hand_measures` of every training frame of the corpus (the arms on the neutral
-    body, as generation makes them), kept with a model so that motion generated for any speech
-    can be set beside what the model learned from."""
+    body, as generation makes them), or of its takes of one ``style``, kept with a model so
+    that motion generated for any speech can be set beside what the model learned from (an
+    empty dict when there is no such frame)."""
     space = corpus.arm_space
-    arms = [space.decode(s.motion) for s in corpus.train_segments()]
+    styles = {r.stem: r.style for r in corpus.recordings}
+    arms = [space.decode(s.motion) for s in corpus.train_segments()
+            if style is None or styles.get(s.recording) == style]
     if not arms:
         return {}
     values = space.merge(np.concatenate(arms))

@@ -172,10 +172,11 @@ def _f(x: float, spec: str = ".2f") -> str:
     return "" if x is None or (isinstance(x, float) and np.isnan(x)) else format(x, spec)
 
 
-def format_speech_report(rows: Sequence[SpeechRow], reference: dict | None = None) -> str:
+def format_speech_report(rows: Sequence[SpeechRow], reference: dict | None = None, *,
+                         label: str = "the training motion") -> str:
     """A Markdown table, one line per file and seed and one for the mean over each file's seeds;
-    with ``reference`` (``model.corpus_summary["motion_reference"]``) a last line for the
-    model's training motion."""
+    with ``reference`` (:meth:`gesturegen.models.GestureModel.motion_reference`) a last line,
+    called ``label``, for the model's training motion."""
     head = ("| speech | seed | s | r | r shifted | pause share | pause/speech speed | long pauses | "
             "to rest | pause frames at rest | wrist above head | higher wrist cm | wrist spread cm | "
             "speed mean cm/s | speed std cm/s |")
@@ -204,6 +205,6 @@ def format_speech_report(rows: Sequence[SpeechRow], reference: dict | None = Non
             lines.append(line(f"**{name}**", "mean", rs))
     if reference:
         mid = reference["percentiles"].index(50)
-        lines.append(f"| the training motion | | | | | | | | | | {_f(100 * reference['above_head_share'], '.1f')} % | "
+        lines.append(f"| {label} | | | | | | | | | | {_f(100 * reference['above_head_share'], '.1f')} % | "
                      f"{reference['higher_wrist_height'][mid]:.0f} | {reference['wrist_spread'][mid]:.0f} | | |")
     return "\n".join(lines)

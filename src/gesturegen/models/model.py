@@ -221,11 +221,27 @@ class GestureModel(ArmSpaceFields):
             "styles": list(styles),
             "motion_reference": motion_reference(corpus),
         }
+        if len(styles) > 1:
+            summary["motion_reference_by_style"] = {st: motion_reference(corpus, st) for st in styles}
         default = corpus.default_style if corpus.default_style in styles else None
         return cls(stack, fps=corpus.fps, arm_space=corpus.arm_space, label_layout=layout, correlations=corr,
                    prosody=pros, pool_style=pool_style, default_style=default, corpus_config=corpus.config,
                    corpus_summary=summary, train_config=train_config, training=training,
                    feature_range=FeatureRange(*corpus.feature_range()))
+
+    def motion_reference(self, style: str | None = None) -> tuple[dict | None, str]:
+        """The hand measures of the training motion to set generated motion beside
+        (:func:`gesturegen.data.summary.motion_reference`): of ``style``'s takes where the model
+        keeps them per style, else of all of them; and what to call it. (None, "") for a model
+        that keeps none."""
+        summary = self.corpus_summary or {}
+        own = (summary.get("motion_reference_by_style") or {}).get(style) if style is not None else None
+        if own:
+            return own, f"the {style} style's training motion"
+        every = summary.get("motion_reference") or None
+        many = len(self.styles) > 1
+        return every, ("" if every is None else "the training motion" + (f" of all {len(self.styles)} styles"
+                                                                          if many else ""))
 
     @property
     def output_fps(self) -> float:
