@@ -124,7 +124,8 @@ def speech_report(model, audio: Sequence, *, seeds: Sequence[int] = (0, 1, 2), n
         Filled, for pictures, with ``tracks[(k, seed)]`` (k: the input's position in
         ``audio``): the generated ``motion`` and per frame its summed wrist ``speed`` (cm/s),
         the higher wrist's ``height`` and the wrists' horizontal ``spread`` (file units), the
-        ``pause`` frames and the ``intensity_db``.
+        ``pause`` frames and the ``intensity_db``, and the speech's ``prosody`` (at the model's
+        frame rate).
     **options : passed to generation (``style``, ``correlation``, ``retime``, ``rest``, ...)
 
     Returns
@@ -156,7 +157,8 @@ def speech_report(model, audio: Sequence, *, seeds: Sequence[int] = (0, 1, 2), n
             height, spread = m.pop("height"), m.pop("spread")
             if tracks is not None:
                 tracks[(k, int(seed))] = {"motion": motion, "speed": speed, "height": height, "spread": spread,
-                                             "pause": pause[:speed.size], "intensity_db": db[:speed.size]}
+                                             "pause": pause[:speed.size], "intensity_db": db[:speed.size],
+                                             "prosody": pros}
             rows.append(SpeechRow(name=name, seed=int(seed), seconds=float(x.shape[0] / sr), r=m["r"],
                                   lag_s=m["lag_s"], r_shifted=m["r_shifted"], pause_share=float(pause.mean()),
                                   pause_speed_ratio=m["pause_speed_ratio"], long_pauses=m["long_pauses"],
