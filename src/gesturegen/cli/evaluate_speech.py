@@ -79,7 +79,6 @@ def run(args: argparse.Namespace) -> int:
 
 def _plots(model, files, rows, tracks: dict, reference: dict | None, kept_from: str, folder: Path) -> None:
     """The two pictures per speech file (see ``--plots``), from the motion the table measured."""
-    from ..evaluation.speech_only import pause_frames
     from ..render.plot import plot_hands, plot_prosody
 
     folder.mkdir(exist_ok=True)
@@ -87,9 +86,8 @@ def _plots(model, files, rows, tracks: dict, reference: dict | None, kept_from: 
     for k, f in enumerate(files):
         name, seeds = Path(f).name, rows[k * per_file:(k + 1) * per_file]
         first = tracks[(k, seeds[0].seed)]
-        motion, prosody = first["motion"], first["prosody"]          # as the table measured them
-        plot_prosody(prosody, folder / f"{Path(f).stem}.png", motion=motion,
-                     pauses=pause_frames(prosody.pitch_hz, prosody.intensity_db, fps=prosody.fps),
+        plot_prosody(first["prosody"], folder / f"{Path(f).stem}.png", motion=first["motion"],
+                     pauses=first["pause"],                                # as the table measured them
                      title=f"{name}: the model's motion, seed {seeds[0].seed}")
         runs = [(f"seed {r.seed}", tracks[(k, r.seed)]["height"], tracks[(k, r.seed)]["spread"],
                  r.above_head_share) for r in seeds]

@@ -81,9 +81,14 @@ UP_AXIS = 1
 HEAD_JOINT = "Head"
 
 
+def higher_wrist_height(wrists: np.ndarray) -> np.ndarray:
+    """The height of the higher of the wrists (F, 2, 3) per frame [shape=(F,)], file units."""
+    return np.asarray(wrists, dtype=np.float64)[:, :, UP_AXIS].max(axis=1)
+
+
 def above_head_share(wrists: np.ndarray, head: np.ndarray) -> float:
     """Share of frames in which a wrist (F, 2, 3) is higher than the head joint (F, 3)."""
-    w = np.asarray(wrists, dtype=np.float64)[:, :, UP_AXIS].max(axis=1)
+    w = higher_wrist_height(wrists)
     h = np.asarray(head, dtype=np.float64)[:, UP_AXIS]
     return float(np.mean(w > h))
 
@@ -99,7 +104,7 @@ def hand_measures(wrists: np.ndarray, head: np.ndarray | None) -> dict:
     the higher wrist's height and of the wrists' horizontal distance (:func:`wrist_spread`),
     and the share of frames with a wrist above ``head`` (F, 3) (:func:`above_head_share`; NaN
     without it)."""
-    height = np.asarray(wrists, dtype=np.float64)[:, :, UP_AXIS].max(axis=1)
+    height = higher_wrist_height(wrists)
     above = above_head_share(wrists, head) if head is not None else float("nan")
     return {"percentiles": list(REFERENCE_PERCENTILES),
             "higher_wrist_height": [float(v) for v in np.percentile(height, REFERENCE_PERCENTILES)],

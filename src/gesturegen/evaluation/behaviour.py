@@ -21,10 +21,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..data.summary import above_head_share, wrist_spread
+from ..data.summary import above_head_share, higher_wrist_height, wrist_spread
 from ..motion.trajectory import speed
 
-UP_AXIS = 1
 REST_SPEED_CM_S = 20.0     # summed speed of both wrists under which the arms are still
 LONG_PAUSE_S = 1.5         # pauses at least this long should see the arms come to rest
 REST_AFTER_S = 1.0         # ... at some frame later than this into the pause
@@ -54,7 +53,7 @@ def _at_rest(wrists: np.ndarray, *, fps: float, rest_height: float | None) -> np
     still = summed_speed(wrists, fps=fps) < REST_SPEED_CM_S
     if rest_height is None:
         return still
-    return still & (np.asarray(wrists)[:, :, UP_AXIS].max(axis=1) < rest_height)
+    return still & (higher_wrist_height(wrists) < rest_height)
 
 
 def rest_share(wrists: np.ndarray, *, fps: float, rest_height: float | None = None,

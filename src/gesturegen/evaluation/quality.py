@@ -38,7 +38,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.stats import wasserstein_distance
 
-from ..data.summary import HEAD_JOINT, UP_AXIS, above_head_share, wrist_spread
+from ..data.summary import HEAD_JOINT, above_head_share, higher_wrist_height, wrist_spread
 from ..defaults import GIBBS_STEPS
 from ..generation.generate import at_frame_rate, generator_for
 from ..generation.smoothing import wrist_acceleration
@@ -71,10 +71,10 @@ def pause_behaviour(wrists: np.ndarray, pause: np.ndarray, *, fps: float, rest_h
 def hand_distributions(wrists: np.ndarray, person: np.ndarray) -> dict:
     """Medians of the higher wrist's height and the wrists' spread of wrist positions (F, 2, 3)
     and their Wasserstein-1 distances to those of ``person`` (F', 2, 3) (module docstring)."""
-    height = np.asarray(wrists)[:, :, UP_AXIS].max(axis=1)
+    height = higher_wrist_height(wrists)
     spread = wrist_spread(wrists)
     return {"height_median_cm": float(np.median(height)), "spread_median_cm": float(np.median(spread)),
-            "height_w1_cm": float(wasserstein_distance(height, np.asarray(person)[:, :, UP_AXIS].max(axis=1))),
+            "height_w1_cm": float(wasserstein_distance(height, higher_wrist_height(person))),
             "spread_w1_cm": float(wasserstein_distance(spread, wrist_spread(person)))}
 
 

@@ -33,7 +33,7 @@ import numpy as np
 
 from ..audio.load import load_audio
 from ..audio.prosody import extract_prosody, speech_reference
-from ..data.summary import HEAD_JOINT, UP_AXIS, hand_measures, wrist_spread
+from ..data.summary import HEAD_JOINT, hand_measures, higher_wrist_height, wrist_spread
 from ..errors import ConfigError
 from ..generation.generate import generator_for, model_prosody_config
 from ..motion.kinematics import joint_positions
@@ -101,7 +101,7 @@ def _measure(model, motion, intensity_db, pause, *, fps: float) -> dict:
     hands = hand_measures(wrists, head)
     mid = hands["percentiles"].index(50)
     return {"r": sync["r"], "lag_s": sync["lag_s"], "r_shifted": shifted["r"], "speed": speed,
-            "height": wrists[:, :, UP_AXIS].max(axis=1), "spread": wrist_spread(wrists),
+            "height": higher_wrist_height(wrists), "spread": wrist_spread(wrists),
             "height_median": hands["higher_wrist_height"][mid], "spread_median": hands["wrist_spread"][mid],
             "pause_speed_ratio": behaviour.pause_speed_ratio(wrists, pause, fps=fps),
             "long_pauses": count, "long_pauses_to_rest": share,
@@ -122,10 +122,9 @@ def speech_report(model, audio: Sequence, *, seeds: Sequence[int] = (0, 1, 2), n
     names : how the rows name the inputs (default: the file names, or "speech k")
     tracks : dict, optional
         Filled, for pictures, with ``tracks[(k, seed)]`` (k: the input's position in
-        ``audio``): the generated ``motion`` and per frame its summed wrist ``speed`` (cm/s),
-        the higher wrist's ``height`` and the wrists' horizontal ``spread`` (file units), the
-        ``pause`` frames and the ``intensity_db``, and the speech's ``prosody`` (at the model's
-        frame rate).
+        ``audio``): the generated ``motion``, per frame the higher wrist's ``height`` and the
+        wrists' horizontal ``spread`` (file units) and the speech's ``pause`` frames, and the
+        speech's ``prosody`` (at the model's frame rate, the grid of ``pause``).
     **options : passed to generation (``style``, ``correlation``, ``retime``, ``rest``, ...)
 
     Returns
@@ -156,8 +155,7 @@ def speech_report(model, audio: Sequence, *, seeds: Sequence[int] = (0, 1, 2), n
             speed = m.pop("speed")
             height, spread = m.pop("height"), m.pop("spread")
             if tracks is not None:
-                tracks[(k, int(seed))] = {"motion": motion, "speed": speed, "height": height, "spread": spread,
-                                             "pause": pause[:speed.size], "intensity_db": db[:speed.size],
+                tracks[(k, int(seed))] = {"motion": motion, "height": height, "spread": spread, "pause": pause,
                                              "prosody": pros}
             rows.append(SpeechRow(name=name, seed=int(seed), seconds=float(x.shape[0] / sr), r=m["r"],
                                   lag_s=m["lag_s"], r_shifted=m["r_shifted"], pause_share=float(pause.mean()),
