@@ -10,6 +10,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 from ..errors import ConfigError
+from .switches import add_stage_switches, stage_switches
 
 
 def register(sub) -> None:
@@ -26,13 +27,7 @@ def register(sub) -> None:
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], metavar="N",
                    help="generation seeds (default 0 1 2)")
     p.add_argument("--style", default=None, metavar="NAME", help="one of the model's styles (default: its default)")
-    p.add_argument("--no-retime", action="store_true", help="generate without retiming the pauses")
-    p.add_argument("--no-rest", action="store_true", help="generate without bringing the arms to rest")
-    p.add_argument("--no-emphasis", action="store_true",
-                   help="generate without scaling the strokes by the speech's loudness")
-    p.add_argument("--no-variance", action="store_true",
-                   help="generate without restoring the spread of the style's poses")
-    p.add_argument("--no-limit", action="store_true", help="generate without the soft limit to the training range")
+    add_stage_switches(p)
     p.add_argument("-o", "--output", default=None, metavar="REPORT.md", help="also write the table to a file")
     p.add_argument("--json", default=None, metavar="REPORT.json", help="write the measures as JSON")
     p.add_argument("--plots", default=None, metavar="DIR",
@@ -56,8 +51,7 @@ def run(args: argparse.Namespace) -> int:
     files = [str(p) for p in find_speech(args.speech)]
     model = GestureModel.load(args.model if args.model else default_model_path())
     style = model.resolve_style(args.style, option="--style")
-    options = dict(retime=not args.no_retime, rest=False if args.no_rest else None, emphasis=not args.no_emphasis,
-                   variance=not args.no_variance, limit=not args.no_limit)
+    options = stage_switches(args)
     tracks: dict = {}
     rows = speech_report(model, files, seeds=args.seeds, style=style, tracks=tracks, **options)
     reference, kept_from = model.motion_reference(style)

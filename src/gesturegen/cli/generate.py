@@ -10,6 +10,7 @@ from pathlib import Path
 from ..defaults import GIBBS_STEPS
 from ..errors import ConfigError
 from .retarget import add_target_options, retargeting_from_args
+from .switches import add_stage_switches, stage_switches
 
 MOTION_SUFFIXES = (".bvh", ".glb", ".gltf", ".vrma")   # gesturegen.motion.formats (not imported: --help stays fast)
 
@@ -87,23 +88,7 @@ def register(sub) -> None:
     p.add_argument("--fps", type=float, default=None, metavar="F",
                    help="frame rate of the BVH and video (default: that of the motion the model learned "
                         "from; a 15 fps model's frames are interpolated to it)")
-    smoothing = p.add_mutually_exclusive_group()
-    smoothing.add_argument("--no-smooth", action="store_true", help="skip the paper's wrist-acceleration smoothing")
-    p.add_argument("--no-retime", action="store_true",
-                   help="play the model's motion as it comes, without slowing it down between words")
-    p.add_argument("--no-rest", action="store_true",
-                   help="keep the arms moving through pauses instead of bringing them to rest")
-    p.add_argument("--no-emphasis", action="store_true",
-                   help="play the model's strokes at their own size, not larger where the speech is loud "
-                        "and smaller where it is soft")
-    p.add_argument("--no-limit", action="store_true",
-                   help="let the arms go beyond the range of the training motion (where the model keeps it)")
-    p.add_argument("--no-variance", action="store_true",
-                   help="decode the model's poses as they come, without restoring the spread of the style's "
-                        "poses that the model lacks (where the model keeps one for the style)")
-    smoothing.add_argument("--paper-smoothing", action="store_true",
-                           help="the paper's smoothing exactly as written, without our re-check of the "
-                                "frames its low-pass filter pushes above the threshold")
+    add_stage_switches(p)
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="with several inputs: worker processes (default: one per core)")
     p.add_argument("--batch-size", type=int, default=None, metavar="N",
@@ -154,8 +139,8 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from ..defaults import default_model_path
-    from ..generation import generate_many
-    from ..generation.generate import at_frame_rate, check_fps
+    from ..generation import generate_many, generation_options
+    from ..generation.stages.frame_rate import at_frame_rate
     from ..models import GestureModel
     from ..motion.formats import write_motion
     from ..render.video import render_video
@@ -187,34 +172,29 @@ def run(args: argparse.Namespace) -> int:
                                            "draw and curves need the speech ahead")
     model_dir = args.model if args.model else default_model_path()
     model = GestureModel.load(model_dir)
-    style = model.resolve_style(args.style, option="--style")      # before any work
+    correlation = _load_curve(correlation) if isinstance(correlation, Path) else correlation
+    # every option checked once, before any work; the style's own model where it has one
+    options = generation_options(model, style=args.style, option="--style", correlation=correlation,
+                                 initial_pose=args.initial_pose, gibbs_steps=args.gibbs_steps, fps=args.fps,
+                                 **stage_switches(args))
     # --skeleton (or a .vrma output): the target, its map printed, checked on one frame before any work
     retargeting = retargeting_from_args(args, model.skeleton, [out for out, _ in pairs])
     if any(out.suffix.lower() == ".vrma" for out, _ in pairs):
         from ..motion.vrma import check_vrm_skeleton
 
         check_vrm_skeleton(model.skeleton if retargeting is None else retargeting.rig.skeleton, path=pairs[0][0])
-    model = model.for_style(style)          # the style's own model where it has one
-    correlation = _load_curve(correlation) if isinstance(correlation, Path) else correlation
-    smooth = False if args.no_smooth else "paper" if args.paper_smoothing else True
-    pauses = {"retime": not args.no_retime, "rest": False if args.no_rest else None,
-              "emphasis": not args.no_emphasis, "variance": not args.no_variance,
-              "limit": not args.no_limit}
-    fps = check_fps(model, args.fps)
+    model = options.model_for(model)
     if bulk and not args.live:
-        return _run_bulk(args, model, pairs, out_dir, correlation=correlation, smooth=smooth, style=style,
-                         pauses=pauses, fps=fps, retargeting=retargeting)
+        return _run_bulk(args, model, pairs, out_dir, options=options, retargeting=retargeting)
     if args.live:
         from ..generation import stream_motion
 
         motions = [at_frame_rate(stream_motion(model, s, seed=args.seed, correlation=correlation,
                                                initial_pose=args.initial_pose, gibbs_steps=args.gibbs_steps,
-                                               smooth=smooth, style=style, **pauses), fps)
+                                               style=options.style, **stage_switches(args)), options.fps)
                    for s in args.speech]
     else:
-        motions = generate_many(model, args.speech, seeds=[args.seed] * len(args.speech),
-                                correlation=correlation, initial_pose=args.initial_pose,
-                                gibbs_steps=args.gibbs_steps, smooth=smooth, style=style, fps=fps, **pauses)
+        motions = generate_many(model, args.speech, seeds=[args.seed] * len(args.speech), options=options)
     if out_dir is not None:
         out_dir.mkdir(exist_ok=True)      # checked above: its parent exists and is writable
     bar = tqdm(total=len(pairs), desc="writing", unit="file", disable=args.quiet or len(pairs) < 2,
@@ -236,21 +216,15 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _run_bulk(args, model, pairs, out_dir: Path, *, correlation, smooth, style, pauses: dict, fps: float,
-              retargeting=None) -> int:
+def _run_bulk(args, model, pairs, out_dir: Path, *, options, retargeting=None) -> int:
     """Several inputs: batches over this machine's cores or a Dask cluster; each output is
     written as its batch finishes; a bad file is reported at the end and the rest are written."""
     from tqdm import tqdm
 
-    from ..generation import seed_frames
-    from ..generation.files import FileJob, generate_files
-    from ..generation.generate import check_gibbs_steps, check_pauses
+    from ..generation.files import FileJob, FileOptions, generate_files
     from ..generation.pool import BATCH_SIZE
 
-    options = dict(pose=seed_frames(model, args.initial_pose), correlation=correlation,
-                   gibbs_steps=check_gibbs_steps(args.gibbs_steps), smooth=smooth, style=style,
-                   pauses=check_pauses(model, initial_pose=args.initial_pose, style=style, **pauses), fps=fps,
-                   render=_render_preview if args.video else None, retarget=retargeting)
+    options = FileOptions(options, render=_render_preview if args.video else None, retarget=retargeting)
     batch_size = BATCH_SIZE if args.batch_size is None else args.batch_size
     jobs = [FileJob(s, s, bvh, mp4, args.seed) for s, (bvh, mp4) in zip(args.speech, pairs)]
     out_dir.mkdir(exist_ok=True)      # checked above: its parent exists and is writable

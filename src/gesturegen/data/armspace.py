@@ -13,7 +13,7 @@ normalised features the stack models (docs/design "Arm channels", "Rotation valu
 * the ``wrist_joints`` and the smoothing threshold ``max_wrist_accel`` (the largest training
   wrist acceleration, Chiu & Marsella section 3.5), measured in that skeleton's world space;
 * the ``rest_arms`` pose the arms come to rest in during pauses, and the ``rest_height``
-  under which a still wrist counts as resting (docs/design "Pauses"); corpora and
+  under which a still wrist counts as resting (docs/design.md, "Pauses"); corpora and
   models made before they were measured have neither.
 
 :class:`ArmSpace` holds them once; :class:`~gesturegen.data.corpus.Corpus` and

@@ -555,7 +555,7 @@ def _arm_statistics(first, loaded: list[_Loaded], spans, *, arm_pattern: str, re
 
 def _rest_pose(loaded: list[_Loaded], heights, train_ok, stats: _ArmStatistics, *,
                fps: float) -> tuple[np.ndarray | None, float | None]:
-    """The rest pose and rest height (docs/design "Pauses"), from every take's training
+    """The rest pose and rest height (docs/design.md, "Pauses"), from every take's training
     part whether its frames train or not (held-out and excluded frames never count).
 
     The rest height is Otsu's threshold of the training parts' higher-wrist heights; the rest

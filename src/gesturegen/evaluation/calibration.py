@@ -18,7 +18,7 @@ for all styles, the corpus's (the median pose of its frames with the wrists hang
 would lower every style's hands. :func:`calibrate_pause_pose` gives each style the typical
 pose of its own training motion in its long pauses, from 1 s in (the median over the pauses
 of each pause's median), where the rest stage then takes the arms
-(:mod:`gesturegen.generation.pauses`).
+(:mod:`gesturegen.generation.stages.rest`).
 
 **Pose spread.** The model's output spreads less than the poses it learned from (a model
 trained to predict the next frame regresses towards the mean).
@@ -29,7 +29,7 @@ frames, within ``[1 / max_gain, max_gain]``, about the output's own mean
 
 **Strokes.**
 
-The emphasis stage (:mod:`gesturegen.generation.emphasis`) scales each stroke by a gain set
+The emphasis stage (:mod:`gesturegen.generation.stages.emphasis`) scales each stroke by a gain set
 by the speech's loudness; ``EmphasisConfig.scale`` multiplies that gain. One setting for
 every style leaves a style the model makes calmer than its person calmer still: on the
 training speech of the ZEGGS takes, the shared model trained on them (before calibration)

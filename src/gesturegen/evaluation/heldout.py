@@ -34,7 +34,8 @@ from ..data.motionfiles import read_take_motion
 from ..data.resample import resample_motion
 from ..data.summary import HEAD_JOINT
 from ..errors import AudioError, BVHError, ConfigError, CorpusError, GestureGenError, ModelError
-from ..generation.generate import at_frame_rate, generator_for
+from ..generation.generate import generator_for
+from ..generation.stages.frame_rate import at_frame_rate
 from ..motion.kinematics import joint_positions
 from ..motion.types import Motion
 from . import baselines as B

@@ -14,7 +14,7 @@ of the wrist-speed histogram to the original's), plus two checks of "lively but 
   of the real held-out motion is reported beside it;
 * ``max_accel_ratio`` — the largest wrist acceleration of the generated motion over the
   training motion's largest at the same frame rate, the corpus's (same measure:
-  :func:`gesturegen.generation.smoothing.wrist_acceleration`; for the model's own corpus, the
+  :func:`gesturegen.generation.stages.smoothing.wrist_acceleration`; for the model's own corpus, the
   smoothing threshold); the bar: at most 1. A finite-difference acceleration grows with the
   frame rate (on ZEGGS 067 the person's largest at 30 fps is 1.5 times that at 15 fps), so a
   model's threshold from another rate says nothing of motion measured at this one;
@@ -40,8 +40,9 @@ from scipy.stats import wasserstein_distance
 
 from ..data.summary import HEAD_JOINT, above_head_share, higher_wrist_height, wrist_spread
 from ..defaults import GIBBS_STEPS
-from ..generation.generate import at_frame_rate, generator_for
-from ..generation.smoothing import wrist_acceleration
+from ..generation.generate import generator_for
+from ..generation.stages.frame_rate import at_frame_rate
+from ..generation.stages.smoothing import wrist_acceleration
 from ..models.crbm import history_windows
 from ..models.ranges import range_features
 from ..motion.kinematics import joint_positions

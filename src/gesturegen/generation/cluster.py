@@ -26,7 +26,7 @@ from collections.abc import Callable, Sequence
 
 from ..errors import ConfigError, GestureGenError
 from ..models.threads import model_blas_threads
-from .files import FileJob, FileResult, file_batches, files_task, in_job_order, write_result
+from .files import FileJob, FileOptions, FileResult, file_batches, files_task, in_job_order, write_result
 from .pool import BATCH_SIZE
 
 __all__ = ["generate_files_on_cluster", "INSTALL_HINT"]
@@ -49,7 +49,7 @@ def _hold(model):
     return model
 
 
-def _cluster_task(model, jobs: list[FileJob], options: dict) -> list[FileResult]:
+def _cluster_task(model, jobs: list[FileJob], options: FileOptions) -> list[FileResult]:
     """One batch on a worker: one BLAS thread for its span (a worker runs one task per thread)."""
     with model_blas_threads():
         return files_task(model, jobs, options)
@@ -66,7 +66,7 @@ def _with_bytes(job: FileJob) -> FileJob:
     return FileJob(job.name, data, job.bvh, job.video, job.seed)
 
 
-def generate_files_on_cluster(model, jobs: Sequence[FileJob], *, address, options: dict,
+def generate_files_on_cluster(model, jobs: Sequence[FileJob], *, address, options: FileOptions,
                               batch_size: int = BATCH_SIZE,
                               on_result: Callable[[FileResult], None] | None = None,
                               on_batch: Callable[[object], None] | None = None) -> list[FileResult]:
@@ -79,7 +79,7 @@ def generate_files_on_cluster(model, jobs: Sequence[FileJob], *, address, option
         Inputs (paths, read here, or bytes) and the local paths of their outputs.
     address : str or distributed.Client
         The scheduler's address, e.g. ``"tcp://10.0.0.5:8786"``, or a connected client.
-    options : dict
+    options : FileOptions
         As for :func:`~gesturegen.generation.files.files_task`.
     batch_size : int
         Utterances per task; the same plan as :func:`~gesturegen.generation.files.generate_files`.

@@ -24,9 +24,10 @@ from ..audio.load import AUDIO_SUFFIXES
 from ..errors import ConfigError, GestureGenError
 from ..motion.formats import motion_bytes
 from .generate import generate_batch
+from .options import GenerationOptions
 from .pool import BATCH_SIZE, audio_seconds, map_batches, plan_batches
 
-__all__ = ["AUDIO_SUFFIXES", "FileJob", "FileResult", "files_task", "file_batches", "write_result",
+__all__ = ["AUDIO_SUFFIXES", "FileJob", "FileOptions", "FileResult", "files_task", "file_batches", "write_result",
            "generate_files", "read_manifest", "find_speech"]
 
 
@@ -45,6 +46,19 @@ class FileJob:
     bvh: Path
     video: Path | None = None
     seed: int | None = 0
+
+
+@dataclass(frozen=True)
+class FileOptions:
+    """What every job of a run is made with: the checked ``generation`` options
+    (:func:`~gesturegen.generation.options.generation_options`), ``render``, a function
+    ``render(motion, speech_path, out_mp4)`` for the jobs that want a preview video, and
+    ``retarget``, a :class:`gesturegen.motion.retarget.Retargeting` that puts every motion
+    file on another skeleton (the preview stays on the model's)."""
+
+    generation: GenerationOptions
+    render: Callable | None = None
+    retarget: object | None = None
 
 
 @dataclass
@@ -74,22 +88,13 @@ def _named(exc: GestureGenError, job: FileJob, where) -> GestureGenError:
     return exc
 
 
-def files_task(model, jobs: Sequence[FileJob], options: dict) -> list[FileResult]:
-    """One batch of jobs: every output as bytes, or the job's error. Writes nothing.
-
-    ``options``: :func:`~gesturegen.generation.generate.generate_batch`'s settings (``pose``,
-    ``correlation``, ``gibbs_steps``, ``smooth``, ``style``), ``render``, a function
-    ``render(motion, speech_path, out_mp4)`` for the jobs that want a preview video, and
-    ``retarget``, a :class:`gesturegen.motion.retarget.Retargeting` that puts every motion
-    file on another skeleton (the preview stays on the model's).
-    """
-    options = dict(options)
-    render = options.pop("render", None)
-    retarget = options.pop("retarget", None)
+def files_task(model, jobs: Sequence[FileJob], options: FileOptions) -> list[FileResult]:
+    """One batch of jobs: every output as bytes, or the job's error. Writes nothing."""
+    render, retarget = options.render, options.retarget
     out = []
     with tempfile.TemporaryDirectory(prefix="gesturegen-") as tmp:
         paths = [_speech_path(j, Path(tmp)) for j in jobs]
-        motions = generate_batch(model, paths, seeds=[j.seed for j in jobs], **options)
+        motions = generate_batch(model, paths, seeds=[j.seed for j in jobs], options=options.generation)
         for job, where, motion in zip(jobs, paths, motions):
             if isinstance(motion, GestureGenError):
                 out.append(FileResult(job, error=_named(motion, job, where)))
@@ -126,7 +131,7 @@ def write_result(result: FileResult) -> None:
             f.write(data)
 
 
-def generate_files(model, jobs: Sequence[FileJob], *, options: dict, batch_size: int = BATCH_SIZE,
+def generate_files(model, jobs: Sequence[FileJob], *, options: FileOptions, batch_size: int = BATCH_SIZE,
                    workers: int | None = None,
                    on_result: Callable[[FileResult], None] | None = None) -> list[FileResult]:
     """Generate every job in batches over ``workers`` processes (default: one per core).

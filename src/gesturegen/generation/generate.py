@@ -13,49 +13,32 @@ The pipeline (docs/design "Generation", Chiu & Marsella section 3.4):
 3. the stack generates normalised arm features frame by frame from a seed pose
    (:meth:`HFCRBM.generate`), which are de-normalised and decoded to the arm joints' Euler
    channels in degrees (:mod:`gesturegen.data.representation`);
-4. pauses and emphasis (:mod:`.pauses`, :mod:`.emphasis`): the motion is retimed to slow down
-   between words and catch up as speech resumes, its strokes grow with the speech's loudness
-   and shrink when it is soft, and in the pauses between phrases the arms come to rest (for
-   a model whose corpus measured a rest pose);
-5. the paper's wrist-acceleration smoothing (section 3.5, :mod:`.smoothing`);
-6. the arm channels are merged into the full training skeleton, every other channel from the
-   model's neutral pose, giving a :class:`~gesturegen.motion.types.Motion` ready for BVH.
+4. the stages after the model, in the one order of :data:`gesturegen.generation.stages.STAGES`
+   (docs/design.md, "The stages after the model"): the style's pose spread, decoding, the
+   retiming of pauses, the emphasis of strokes by loudness, the limit to the training range,
+   rest in the pauses between phrases, the paper's wrist-acceleration smoothing (section
+   3.5), the merge into the full training skeleton (every other channel from the model's
+   neutral pose) and the output frame rate, giving a :class:`~gesturegen.motion.types.Motion`
+   ready for BVH.
 """
 
 from __future__ import annotations
 
 import functools
-import math
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from scipy import signal
-from scipy.interpolate import CubicSpline
 
-from ..audio.prosody import Prosody, ProsodyConfig, extract_prosody, speech_reference
-from ..data.channels import rotation_channel_index, unwrap_degrees
-from ..data.resample import resample_motion
+from ..audio.prosody import Prosody, ProsodyConfig, extract_prosody
 from ..defaults import GIBBS_STEPS
 from ..errors import ConfigError, GestureGenError, ModelError
-from ..models.ranges import FeatureRange, limit_arms
-from ..models.variance import VarianceScaling
-from ..motion.bvh import read_bvh
 from ..motion.types import Motion
-from .emphasis import EmphasisConfig, emphasis_gain, emphasise
-from .pauses import (
-    RestConfig,
-    RetimeConfig,
-    blend_to_rest,
-    play_positions,
-    rest_weight,
-    retime,
-    speech_activity,
-    speech_level,
-)
+from .options import GenerationOptions, generation_options
 from .pool import BATCH_SIZE, audio_seconds, map_batches, plan_batches
-from .smoothing import arm_space_wrist_fn, smooth_motion
+from .stages import run_offline
 
 # Sampled correlation parameters are drawn as contiguous stretches of the training frames'
 # values, so they keep the smoothness real ones have (each is a ±1/6 s windowed Pearson r);
@@ -193,38 +176,6 @@ def prosody_labels(model, pros: Prosody, *, correlation="sample", rng: np.random
     return labels
 
 
-def seed_frames(model, initial_pose=None) -> np.ndarray:
-    """Normalised seed frames [shape=(S, C)] for generation.
-
-    ``initial_pose`` None: the model's neutral pose (one frame, repeated as history). (With
-    rest on, the output still starts at the rest pose: :mod:`.pauses` blends the model's motion
-    in from it, while the chains start where they were trained.)
-    A BVH path or a :class:`Motion` of the same skeleton: its first ``model.order`` frames
-    (resampled to the model frame rate), arm channels matched by name.
-    """
-    space = model.arm_space
-    if initial_pose is None:
-        return space.normalise(space.encode(space.neutral_arms[None, :]))
-    source = initial_pose if isinstance(initial_pose, Motion) else None
-    path = None if source is not None else os.fspath(initial_pose)
-    if source is None:
-        source = read_bvh(path)
-    names = source.skeleton.channel_names
-    missing = [c for c in model.channel_names if c not in names]
-    if missing:
-        raise ModelError(path or "initial_pose",
-                         f"the initial pose lacks the model's arm channels {', '.join(missing[:4])}"
-                         f"{' …' if len(missing) > 4 else ''}; use a pose of the training skeleton")
-    if abs(source.fps - model.fps) > 1e-6 * model.fps:
-        source = resample_motion(source, fps=model.fps)
-    cols = [names.index(c) for c in model.channel_names]
-    arms = source.values[: model.order, cols]
-    if space.representation == "euler":
-        # bring each channel to the training range's turn (BVH angles are only defined mod 360)
-        arms = arms + 360.0 * np.round((space.mean - arms[:1]) / 360.0)
-    return space.normalise(space.encode(arms))
-
-
 @dataclass(frozen=True)
 class _Prepared:
     labels: np.ndarray
@@ -241,163 +192,11 @@ def _prepare(model, audio, *, sr, seed, correlation, seed_pose: np.ndarray, styl
     return _Prepared(labels, seed_pose, chain_rng, pros)
 
 
-@dataclass(frozen=True)
-class Pauses:
-    """What generation does after the model: the style's global-variance compensation of the
-    model's output (``variance``: :class:`~gesturegen.models.variance.VarianceScaling`, or None
-    for none); with the speech's level (:mod:`.pauses`, :mod:`.emphasis`): ``retime``,
-    ``emphasis`` and ``rest`` on or off, and their settings; and, after the emphasis and before
-    the rest, the soft limit to the training range (``limit``:
-    :class:`~gesturegen.models.ranges.FeatureRange`, or None)."""
-
-    retime: bool = True
-    rest: bool = True
-    retime_config: RetimeConfig = RetimeConfig()
-    rest_config: RestConfig = RestConfig()
-    emphasis: bool = True
-    emphasis_config: EmphasisConfig = EmphasisConfig()
-    start_at_rest: bool = True     # the output blends in from rest (not when an initial pose is given)
-    variance: VarianceScaling | None = None
-    limit: FeatureRange | None = None
-    rest_pose: np.ndarray | None = None    # the style's pause pose (degrees); None: the arm space's rest pose
-
-
-def check_pauses(model, *, retime, rest, emphasis=True, initial_pose=None, style: str | None = None,
-                 variance=True, limit=True) -> Pauses:
-    """The options of the stages after the model: ``retime``, ``emphasis``, ``variance`` and
-    ``limit`` True/False; ``rest`` True, False or None (None: when the model has a rest pose;
-    True for a model without one is a ConfigError). With an ``initial_pose`` the output starts
-    from it, not from rest. The emphasis stage takes ``style``'s strength from the model
-    (``model.emphasis_scale``), ``variance`` its global-variance compensation
-    (``model.variance_scaling``; none where the style has none; the default style for None),
-    and ``limit`` its training range (``model.feature_range``; none for a model without one);
-    the rest stage brings the arms to the style's pause pose (``model.rest_pose(style)``), and
-    the retiming plays quiet frames at the style's pause pace (``model.pause_pace``)."""
-    for name, v in (("retime", retime), ("rest", rest), ("emphasis", emphasis), ("variance", variance),
-                    ("limit", limit)):
-        if not (v is None or isinstance(v, (bool, np.bool_))):
-            raise ConfigError(name, f"expected True or False, got {v!r}")
-    has = model.arm_space.has_rest
-    if rest and not has:
-        raise ConfigError("rest", "the model has no rest pose (its corpus was prepared before rest poses were "
-                                  "measured); prepare and train again, or generate without rest")
-    style = model.resolve_style(style)
-    scale = model.emphasis_scale.get(style, 1.0)
-    pace = model.pause_pace.get(style)
-    return Pauses(retime_config=RetimeConfig() if pace is None else RetimeConfig(slow=pace),
-                  retime=bool(retime) if retime is not None else True, rest=has if rest is None else bool(rest),
-                  emphasis=bool(emphasis) if emphasis is not None else True, start_at_rest=initial_pose is None,
-                  emphasis_config=EmphasisConfig(scale=scale),
-                  variance=model.variance_scaling.get(style) if variance in (None, True) else None,
-                  limit=model.feature_range if limit in (None, True) else None,
-                  rest_pose=model.rest_pose(style) if has else None)
-
-
-def apply_pauses(model, arms: np.ndarray, pros: Prosody, pauses: Pauses) -> np.ndarray:
-    """Decoded arm channels (T, C) retimed, emphasised, kept near the training range and brought
-    to rest in the pauses of ``pros``."""
-    n = arms.shape[0]
-    pitch_hz, intensity_db = pros.pitch_hz[:n], pros.intensity_db[:n]
-    ref = speech_reference(pitch_hz, intensity_db)          # the recording's speech level, for all three
-    if pauses.retime:
-        level = speech_level(pitch_hz, intensity_db, config=pauses.retime_config, reference=ref)
-        arms = retime(arms, play_positions(level, fps=model.fps, config=pauses.retime_config))
-    if pauses.emphasis:
-        gain = emphasis_gain(intensity_db, level_db=ref.level_db, config=pauses.emphasis_config)
-        arms = emphasise(arms, gain, fps=model.fps, config=pauses.emphasis_config)
-    if pauses.limit is not None:          # the model's motion, widened: not the rest pose
-        arms, _ = limit_arms(arms, model.arm_space.codec, pauses.limit)
-    if pauses.rest:
-        space = model.arm_space
-        active = speech_activity(pitch_hz, intensity_db, fps=model.fps, config=pauses.rest_config, reference=ref)
-        w = rest_weight(active, fps=model.fps, config=pauses.rest_config, start_at_rest=pauses.start_at_rest)
-        arms = blend_to_rest(arms, rest_of(pauses, space), w, joints=space.joint_rotations)
-    return arms
-
-
-def rest_of(pauses: Pauses, space) -> np.ndarray:
-    """The pose the rest stage blends to: the style's pause pose, else the shared rest pose."""
-    return space.rest_arms if pauses.rest_pose is None else pauses.rest_pose
-
-
-def check_smooth(smooth) -> bool | str:
-    """The ``smooth`` option of generation: True, False or "paper" (ConfigError otherwise)."""
-    if isinstance(smooth, (bool, np.bool_)):
-        return bool(smooth)
-    if isinstance(smooth, str) and smooth == "paper":
-        return smooth
-    raise ConfigError("smooth", f"expected True, False or 'paper', got {smooth!r}")
-
-
-def check_fps(model, fps) -> float:
-    """The output frame rate: ``fps``, or the model's :attr:`~gesturegen.models.GestureModel.output_fps`."""
-    if fps is None:
-        return model.output_fps
-    try:
-        out = float(fps)
-    except (TypeError, ValueError):
-        raise ConfigError("fps", f"expected a frame rate in frames per second, got {fps!r}") from None
-    if not (math.isfinite(out) and 1.0 <= out <= 1000.0):
-        raise ConfigError("fps", f"expected a frame rate between 1 and 1000 frames per second, got {fps!r}")
-    return out
-
-
-def at_frame_rate(motion: Motion, fps: float) -> Motion:
-    """``motion`` at another frame rate, ``round(duration x fps)`` frames at ``t = k / fps``.
-
-    Every channel (rotations unwrapped to continuous degrees) is interpolated by a natural
-    cubic spline through the frames, so the wrists' acceleration stays continuous at the
-    original frames (linear interpolation or slerp would put a kink there and double the
-    measured acceleration); frames after the last one hold it. For generated motion, whose
-    frames are close together, this is the curve the frames sample.
-    """
-    if abs(fps - motion.fps) <= 1e-6 * fps:
-        return motion
-    n = max(1, int(round(motion.n_frames * fps / motion.fps)))
-    values = np.asarray(motion.values, dtype=np.float64)
-    if values.shape[0] < 2:
-        return motion.with_values(np.repeat(values[:1], n, axis=0), frame_time=1.0 / fps)
-    # only the channels that move are interpolated (generated motion moves the arms alone);
-    # the spline of a constant is that constant
-    moving = np.flatnonzero((values != values[:1]).any(axis=0))
-    out = np.repeat(values[:1], n, axis=0)
-    if moving.size:
-        rot = np.isin(moving, rotation_channel_index(motion.skeleton))
-        cont = unwrap_degrees(values[:, moving], columns=np.flatnonzero(rot))
-        t_src = np.arange(values.shape[0]) / motion.fps
-        t = np.minimum(np.arange(n) / fps, t_src[-1])
-        out[:, moving] = CubicSpline(t_src, cont, axis=0, bc_type="natural")(t)
-    return motion.with_values(out, frame_time=1.0 / fps)
-
-
-def _finish(model, z: np.ndarray, *, smooth: bool | str, prosody: Prosody, pauses: Pauses,
-            fps: float | None = None) -> Motion:
-    space = model.arm_space
-    if pauses.variance is not None:
-        z = pauses.variance.apply(z)                          # the output only: the chain ran on its own
-    arms = space.decode(space.denormalise(z))                 # the first frame nearest the neutral pose
-    arms = apply_pauses(model, arms, prosody, pauses)
-    if smooth and arms.shape[0] >= 3:
-        wrist_fn = arm_space_wrist_fn(space)
-        arms = smooth_motion(arms, wrist_fn, fps=model.fps, threshold=space.max_wrist_accel,
-                             recheck=smooth != "paper")
-    motion = Motion(space.skeleton, space.merge(arms), 1.0 / model.fps)
-    return motion if fps is None else at_frame_rate(motion, fps)
-
-
-def check_gibbs_steps(gibbs_steps) -> int:
-    """The ``gibbs_steps`` option of generation as an int >= 1 (ConfigError otherwise)."""
-    k = int(gibbs_steps)
-    if k < 1 or k != gibbs_steps:
-        raise ConfigError("gibbs_steps", f"must be a positive whole number, got {gibbs_steps!r}")
-    return k
-
-
 def generate(model, audio, *, sr: int | None = None, seed=None, correlation="sample",
              initial_pose=None, gibbs_steps: int = GIBBS_STEPS, smooth: bool | str = True,
              style: str | None = None, retime: bool = True, rest: bool | None = None,
              emphasis: bool = True, variance: bool = True, limit: bool = True,
-             fps: float | None = None) -> Motion:
+             fps: float | None = None, options: GenerationOptions | None = None) -> Motion:
     """Generate arm gestures for speech.
 
     Parameters
@@ -419,7 +218,7 @@ def generate(model, audio, *, sr: int | None = None, seed=None, correlation="sam
         True: the paper's section 3.5 smoothing with our re-check of filtered frames, so that
         no frame ends above the acceleration threshold except at the while-loop's limit;
         "paper": the paper's algorithm exactly as written; False: none
-        (:func:`gesturegen.generation.smoothing.smooth_motion`).
+        (:func:`gesturegen.generation.stages.smoothing.smooth_motion`).
     style : str, optional
         One of ``model.styles``: it gates the top layer, and the correlation labels are
         drawn from its training frames. Default: ``model.default_style``. A style with a
@@ -427,13 +226,13 @@ def generate(model, audio, *, sr: int | None = None, seed=None, correlation="sam
         (:meth:`~gesturegen.models.GestureModel.for_style`).
     retime : bool
         Slow the motion down between words and let it catch up as speech resumes
-        (:mod:`.pauses`).
+        (:mod:`.stages.retime`).
     rest : bool or None
         Bring the arms to rest in the pauses between phrases; None (default): when the model
         has a rest pose.
     emphasis : bool
         Let the strokes grow with the speech's loudness and shrink when it is soft
-        (:mod:`.emphasis`).
+        (:mod:`.stages.emphasis`).
     variance : bool
         Restore the spread of the style's poses that the model's output lacks
         (global-variance compensation, :mod:`gesturegen.models.variance`), where the model
@@ -445,7 +244,12 @@ def generate(model, audio, *, sr: int | None = None, seed=None, correlation="sam
     fps : float, optional
         Output frame rate; default ``model.output_fps`` (the frame rate of the motion the
         model learned from: a model trained at 15 fps from 30 fps capture gives 30 fps,
-        its frames interpolated by a cubic spline, :func:`at_frame_rate`).
+        its frames interpolated by a cubic spline, :mod:`.stages.frame_rate`).
+
+    options : GenerationOptions, optional
+        The options already checked (:func:`~gesturegen.generation.options.generation_options`,
+        for this model); the keywords from ``correlation`` to ``fps`` must then be left as
+        they are.
 
     Returns
     -------
@@ -457,37 +261,49 @@ def generate(model, audio, *, sr: int | None = None, seed=None, correlation="sam
     ConfigError
         For an unknown ``style`` (naming the model's styles), and bad options.
     """
-    k = check_gibbs_steps(gibbs_steps)
-    smooth = check_smooth(smooth)
-    style = model.resolve_style(style)
-    model = model.for_style(style)          # a style with a model of its own is generated by it
-    fps = check_fps(model, fps)
-    pauses = check_pauses(model, retime=retime, rest=rest, emphasis=emphasis, initial_pose=initial_pose,
-                          style=style, variance=variance, limit=limit)
-    z, prosody = _model_output(model, audio, sr=sr, seed=seed, correlation=correlation, gibbs_steps=k,
-                               style=style, initial_pose=initial_pose)
-    return _finish(model, z, smooth=smooth, prosody=prosody, pauses=pauses, fps=fps)
+    options = _options_or(model, options, dict(
+        correlation=correlation, initial_pose=initial_pose, gibbs_steps=gibbs_steps, smooth=smooth, style=style,
+        retime=retime, rest=rest, emphasis=emphasis, variance=variance, limit=limit, fps=fps))
+    model = options.model_for(model)          # a style with a model of its own is generated by it
+    z, prosody = _model_output(model, audio, sr=sr, seed=seed, options=options)
+    return run_offline(model, z, prosody, options.stages)
 
 
-def _model_output(model, audio, *, sr, seed, correlation, gibbs_steps: int, style: str,
-                  initial_pose=None) -> tuple[np.ndarray, Prosody]:
+# generate()'s keywords that make a GenerationOptions, and their defaults
+_OPTION_DEFAULTS = dict(correlation="sample", initial_pose=None, gibbs_steps=GIBBS_STEPS, smooth=True, style=None,
+                        retime=True, rest=None, emphasis=True, variance=True, limit=True, fps=None)
+
+
+def _options_or(model, options: GenerationOptions | None, keywords: dict) -> GenerationOptions:
+    """``options`` when given (the keywords then at their defaults), else made from the keywords."""
+    if options is None:
+        return generation_options(model, **keywords)
+    if not isinstance(options, GenerationOptions):
+        raise ConfigError("options", f"expected GenerationOptions, got {type(options).__name__}")
+    for key, value in keywords.items():
+        default = _OPTION_DEFAULTS[key]
+        if not (value is default or (type(value) is type(default) and value == default)):
+            raise ConfigError(key, "give either options or the keywords, not both")
+    return options
+
+
+def _model_output(model, audio, *, sr, seed, options: GenerationOptions) -> tuple[np.ndarray, Prosody]:
     """The chain of :func:`generate`: the model's normalised frames for ``audio``, and its prosody."""
-    p = _prepare(model, audio, sr=sr, seed=seed, correlation=correlation,
-                 seed_pose=seed_frames(model, initial_pose), style=style)
-    return model.generate_normalised(p.seed, p.labels, gibbs_steps=gibbs_steps, rng=p.rng), p.prosody
+    p = _prepare(model, audio, sr=sr, seed=seed, correlation=options.correlation, seed_pose=options.seed_pose,
+                 style=options.style)
+    return model.generate_normalised(p.seed, p.labels, gibbs_steps=options.gibbs_steps, rng=p.rng), p.prosody
 
 
 def generate_features(model, audio, *, sr: int | None = None, seed=None, correlation="sample",
                       gibbs_steps: int = GIBBS_STEPS, style: str | None = None) -> np.ndarray:
     """The model's own output for speech: its normalised arm features [shape=(T, F)], before
-    every stage after the model (variance compensation, pauses, emphasis, smoothing); the
-    same chain as :func:`generate` with the same arguments runs (from the neutral pose).
+    every stage after the model (:mod:`.stages`); the same chain as :func:`generate` with the
+    same arguments runs (from the neutral pose).
     ``model`` must generate ``style`` itself (``model.for_style(style)``)."""
-    k = check_gibbs_steps(gibbs_steps)
-    style = model.resolve_style(style)
-    if model.for_style(style) is not model:
-        raise ConfigError("model", f"the style {style!r} has a model of its own: pass model.for_style(style)")
-    z, _ = _model_output(model, audio, sr=sr, seed=seed, correlation=correlation, gibbs_steps=k, style=style)
+    options = generation_options(model, style=style, correlation=correlation, gibbs_steps=gibbs_steps)
+    if options.model_for(model) is not model:
+        raise ConfigError("model", f"the style {options.style!r} has a model of its own: pass model.for_style(style)")
+    z, _ = _model_output(model, audio, sr=sr, seed=seed, options=options)
     return np.asarray(z, dtype=np.float64)
 
 
@@ -503,56 +319,52 @@ def generator_for(model) -> Callable[..., Motion]:
     return own if callable(own) else functools.partial(generate, model, fps=model.fps)
 
 
-def generate_batch(model, audios: Sequence, *, sr: int | None = None, seeds: Sequence, pose: np.ndarray,
-                   correlation="sample", gibbs_steps: int = GIBBS_STEPS, smooth: bool | str = True,
-                   style: str | None = None, pauses: Pauses | None = None,
-                   fps: float | None = None) -> list[Motion | GestureGenError]:
+def generate_batch(model, audios: Sequence, *, sr: int | None = None, seeds: Sequence,
+                   options: GenerationOptions) -> list[Motion | GestureGenError]:
     """Generate for one batch of utterances, their chains advancing together.
 
     The per-file stages run one utterance after the other; the loop runs every chain of the
-    batch in the same matrix products. ``pose``: normalised seed frames (:func:`seed_frames`).
-    Returns, per utterance in order, its :class:`Motion`, or the :class:`GestureGenError` that
-    stopped it (naming the file). A failed utterance keeps its place in the batch with a
-    stand-in chain whose frames are dropped, so the others are computed exactly as they would
-    be without the failure. One utterance alone is exactly :func:`generate`. ``pauses``: the
-    pause stage (:func:`check_pauses`; default: retime, and rest where the model can).
-    ``fps``: the output frame rate (default ``model.output_fps``). ``model`` is the one that
-    generates ``style``: ``model.for_style(style)`` (:func:`generate_many` passes it).
+    batch in the same matrix products. Returns, per utterance in order, its :class:`Motion`,
+    or the :class:`GestureGenError` that stopped it (naming the file). A failed utterance
+    keeps its place in the batch with a stand-in chain whose frames are dropped, so the
+    others are computed exactly as they would be without the failure. One utterance alone is
+    exactly :func:`generate`. ``model`` is the one that generates the options' style
+    (``options.model_for(model)``: :func:`generate_many` passes it).
     """
-    if model.for_style(style) is not model:
-        raise ConfigError("model", f"the style {model.resolve_style(style)!r} has a model of its own: "
-                                   f"pass model.for_style(style), with a pose of its seed_frames")
-    fps = check_fps(model, fps)
-    pauses = check_pauses(model, retime=True, rest=None, style=style) if pauses is None else pauses
+    if options.model_for(model) is not model:
+        raise ConfigError("model", f"the style {options.style!r} has a model of its own: "
+                                   f"pass options.model_for(model)")
+    pose = options.seed_pose
     prepared: list = []
     for a, s in zip(audios, seeds):
         try:
-            prepared.append(_prepare(model, a, sr=sr, seed=s, correlation=correlation, seed_pose=pose,
-                                     style=style))
+            prepared.append(_prepare(model, a, sr=sr, seed=s, correlation=options.correlation, seed_pose=pose,
+                                     style=options.style))
         except GestureGenError as exc:
             named = exc.path is None and isinstance(a, (str, os.PathLike))
             prepared.append(type(exc)(a, exc.message) if named else exc)
     ok = [p for p in prepared if isinstance(p, _Prepared)]
     if not ok:
         return prepared
+    k = options.gibbs_steps
     if len(prepared) == 1:
         p = ok[0]
-        return [_finish(model, model.generate_normalised(p.seed, p.labels, gibbs_steps=gibbs_steps, rng=p.rng),
-                        smooth=smooth, prosody=p.prosody, pauses=pauses, fps=fps)]
+        return [run_offline(model, model.generate_normalised(p.seed, p.labels, gibbs_steps=k, rng=p.rng),
+                            p.prosody, options.stages)]
     stand_in = _Prepared(ok[0].labels, pose, np.random.default_rng(0), ok[0].prosody)   # a row of its own
     slots = [p if isinstance(p, _Prepared) else stand_in for p in prepared]
     T = max(p.labels.shape[0] for p in slots)
     labels = np.stack([np.concatenate([p.labels, np.repeat(p.labels[-1:], T - p.labels.shape[0], 0)])
                        for p in slots])
-    z = model.generate_normalised(pose, labels, gibbs_steps=gibbs_steps, rng=[p.rng for p in slots])
-    return [_finish(model, z[i, : p.labels.shape[0]], smooth=smooth, prosody=p.prosody, pauses=pauses, fps=fps)
+    z = model.generate_normalised(pose, labels, gibbs_steps=k, rng=[p.rng for p in slots])
+    return [run_offline(model, z[i, : p.labels.shape[0]], p.prosody, options.stages)
             if isinstance(p, _Prepared) else p for i, p in enumerate(prepared)]
 
 
-def _batch_task(model, batch: list, options: dict) -> list:
+def _batch_task(model, batch: list, options: GenerationOptions, *, sr: int | None = None) -> list:
     """One batch of :func:`generate_many` (run by :func:`gesturegen.generation.pool.map_batches`)."""
     audios, seeds = zip(*batch)
-    return generate_batch(model, audios, seeds=seeds, **options)
+    return generate_batch(model, audios, sr=sr, seeds=seeds, options=options)
 
 
 def generate_many(model, audios: Sequence, *, sr: int | None = None, seeds: Sequence | None = None,
@@ -560,10 +372,11 @@ def generate_many(model, audios: Sequence, *, sr: int | None = None, seeds: Sequ
                   smooth: bool | str = True, batch: bool = True, style: str | None = None,
                   batch_size: int = BATCH_SIZE, workers: int | None = None,
                   retime: bool = True, rest: bool | None = None, emphasis: bool = True,
-                  variance: bool = True, limit: bool = True, fps: float | None = None) -> list[Motion]:
+                  variance: bool = True, limit: bool = True, fps: float | None = None,
+                  options: GenerationOptions | None = None) -> list[Motion]:
     """Generate for several utterances: batches of chains in matrix products, batches over processes.
 
-    Every utterance gets ``style`` (default: the model's default style).
+    Every utterance gets ``style``; ``options`` as for :func:`generate` (default: the model's default style).
     Each utterance ``i`` uses ``seeds[i]`` (default ``i``) exactly as :func:`generate` would:
     the output equals one :func:`generate` call per utterance up to floating-point rounding of
     the batched products. The utterances are sorted by length and cut into batches of
@@ -582,25 +395,19 @@ def generate_many(model, audios: Sequence, *, sr: int | None = None, seeds: Sequ
     GestureGenError
         The first failing utterance's error (in input order), naming its file.
     """
-    k = check_gibbs_steps(gibbs_steps)
-    smooth = check_smooth(smooth)
-    style = model.resolve_style(style)
-    model = model.for_style(style)          # as generate(): the style's own model where it has one
-    pauses = check_pauses(model, retime=retime, rest=rest, emphasis=emphasis, initial_pose=initial_pose,
-                          style=style, variance=variance, limit=limit)
-    fps = check_fps(model, fps)
+    options = _options_or(model, options, dict(
+        correlation=correlation, initial_pose=initial_pose, gibbs_steps=gibbs_steps, smooth=smooth, style=style,
+        retime=retime, rest=rest, emphasis=emphasis, variance=variance, limit=limit, fps=fps))
+    model = options.model_for(model)          # as generate(): the style's own model where it has one
     audios = list(audios)
     seeds = list(range(len(audios))) if seeds is None else list(seeds)
     if len(seeds) != len(audios):
         raise ConfigError("seeds", f"{len(seeds)} seeds for {len(audios)} utterances")
     if not audios:
         return []
-    pose = seed_frames(model, initial_pose)       # one initial pose for every utterance, read once
     plan = plan_batches([audio_seconds(a, sr) for a in audios], batch_size=batch_size if batch else 1)
-    options = dict(sr=sr, pose=pose, correlation=correlation, gibbs_steps=k, smooth=smooth, style=style,
-                   pauses=pauses, fps=fps)
-    results = map_batches(_batch_task, model, [[(audios[i], seeds[i]) for i in b] for b in plan], options,
-                          workers=workers)
+    results = map_batches(functools.partial(_batch_task, sr=sr), model,
+                          [[(audios[i], seeds[i]) for i in b] for b in plan], options, workers=workers)
     motions: list = [None] * len(audios)
     for b, rs in zip(plan, results):
         for i, r in zip(b, rs):

@@ -15,9 +15,11 @@ runs the same pipeline causally, for a microphone or a game's voice chat:
    (a :class:`gesturegen.models.chains.ChainRunner`, the loop of
    :func:`~gesturegen.models.chains.run_chains` with its buffers kept), so the random numbers
    are drawn frame by frame whatever the pushes;
-4. **smoothing** (the paper's section 3.5 with our re-check) of frame t once raw frames t + 1
-   and t + 2 exist, from the two frames already smoothed: the same arithmetic as smoothing the
-   whole motion at once.
+4. **the stages after the model** in their one order (:class:`~gesturegen.generation.stages.LiveStages`,
+   docs/design.md "The stages after the model"), each frame by frame as offline; the
+   smoothing (the paper's section 3.5 with our re-check) of frame t once raw frames t + 1
+   and t + 2 exist, from the two frames already smoothed: the same arithmetic as smoothing
+   the whole motion at once.
 
 So the output does not depend on how the audio is cut into pushes, and the same seed gives the
 same motion. It is not the motion :func:`generate` gives for that seed: Praat's pitch tracker
@@ -38,31 +40,15 @@ import os
 import numpy as np
 
 from ..audio.load import as_mono, load_audio
-from ..audio.prosody import (
-    ProsodyConfig,
-    RunningReference,
-    SpeechReference,
-    min_duration_s,
-    normalise_prosody,
-    praat_tracks,
-)
+from ..audio.prosody import ProsodyConfig, RunningReference, min_duration_s, normalise_prosody, praat_tracks
 from ..defaults import GIBBS_STEPS
 from ..errors import AudioError, ConfigError, GestureGenError, ModelError
 from ..models.chains import ChainRunner
-from ..models.ranges import limit_arms
 from ..motion.types import Motion
-from .emphasis import Emphasiser, emphasis_gain
-from .generate import (
-    CORRELATION_BLOCK_S,
-    check_gibbs_steps,
-    check_pauses,
-    check_smooth,
-    correlation_track,
-    rest_of,
-    seed_frames,
-)
-from .pauses import Retimer, blend_to_rest, leave_rest_by, level_ramp, rest_weight, speech_activity
-from .smoothing import arm_space_wrist_fn, smooth_motion
+from .generate import CORRELATION_BLOCK_S, correlation_track
+from .options import generation_options
+from .stages import LiveStages
+from .stages.speech import LiveSpeech
 
 __all__ = ["GestureStream", "stream_motion"]
 
@@ -110,7 +96,7 @@ class GestureStream:
         by frame as offline (against the speech level heard so far); the rest weight of a
         frame sees the speech up to the label window's edge ahead of it, so the arms leave
         rest later than offline when speech resumes, no faster than the offline ramp
-        (:func:`~gesturegen.generation.pauses.leave_rest_by`).
+        (:func:`~gesturegen.generation.stages.rest.leave_rest_by`).
     style : str, optional
         One of ``model.styles`` (default ``model.default_style``), as for
         :func:`gesturegen.generation.generate`: it gates the top layer, and the correlation
@@ -149,17 +135,14 @@ class GestureStream:
                 continue
             if not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(v) or v < 0:
                 raise ConfigError(key, f"must be a number of seconds >= 0, got {v!r}")
-        self.style = model.resolve_style(style)
-        model = self.model = model.for_style(self.style)      # the style's own model where it has one
+        options = generation_options(model, style=style, initial_pose=initial_pose, gibbs_steps=gibbs_steps,
+                                     smooth=smooth, retime=retime, rest=rest, emphasis=emphasis, variance=variance,
+                                     limit=limit)
+        self.style = options.style
+        model = self.model = options.model_for(model)      # the style's own model where it has one
         self._layout = model.label_layout
         self.sr = int(sr)
         self.fps = float(model.fps)
-        self._steps = check_gibbs_steps(gibbs_steps)
-        self._smooth = check_smooth(smooth)
-        self._pauses = check_pauses(model, retime=retime, rest=rest, emphasis=emphasis, initial_pose=initial_pose,
-                                    style=self.style, variance=variance, limit=limit)
-        self._retimer = Retimer(fps=self.fps, config=self._pauses.retime_config)
-        self._emphasiser = Emphasiser(fps=self.fps, config=self._pauses.emphasis_config)
         self._block = int(block_frames)
         self._prosody_cfg = ProsodyConfig.from_dict(model.corpus_config.get("prosody", {}))
         self._need_s = min_duration_s(self._prosody_cfg)     # the shortest audio Praat analyses
@@ -174,11 +157,7 @@ class GestureStream:
         self._label_rng, self._chain_rng = rng.spawn(2)         # as generate() splits its generator
         self._corr_block = max(1, min(self._pool.shape[0], int(round(CORRELATION_BLOCK_S * self.fps))))
         self._corr_values = np.empty((0, len(self._layout.correlation_names)))   # the current stretch
-        self._seed_z = seed_frames(model, initial_pose)[None]   # (1, S, C)
-        space = model.arm_space
-        self._wrist_fn = arm_space_wrist_fn(space)
-        self._last_decoded = space.neutral_arms.astype(np.float64)   # as generate()
-        self._last_features = None                     # the range limit's last frame
+        self._seed_z = options.seed_pose[None]          # (1, S, C)
         # what has arrived and what has been made of it
         self._audio = np.empty(0, dtype=np.float64)   # samples from _audio_start on
         self._audio_start = 0                          # index (in the whole stream) of _audio[0]
@@ -186,23 +165,18 @@ class GestureStream:
         self._peak, self._peak_end = 0.0, 0          # largest |sample| of the audio before _peak_end
         self._pitch: list[float] = []                  # normalised pitch' and intensity', per frame
         self._intensity: list[float] = []
-        self._pitch_hz: list[float] = []               # and what they were made from, with the
-        self._intensity_db: list[float] = []           # speech level heard by then
-        self._level_db: list[float] = []
-        self._decoded = np.empty((0, len(model.channel_names)))   # the model's motion, from _decoded_start
-        self._decoded_start = 0
-        self._n_paused = 0                             # frames through the pause stage
-        self._rest_w = 1.0 if self._pauses.start_at_rest else 0.0    # the last frame's rest weight
+        # what the stages read: the speech per frame as heard by then (the lists grow as it arrives)
+        self._speech = LiveSpeech(pitch_hz=[], intensity_db=[], level_db=[], ahead=self._w)
+        self._stages = LiveStages(model, options.stages, self._speech)
+        self._n_staged = 0                             # the model's frames through the stages
         tracks = {"pitch": self._pitch, "intensity": self._intensity}
         self._tracks = [tracks[t] for t in self._layout.tracks]      # in the label layout's order
         self._n_labels = 0                             # frames whose chain step has run
         # the chains' buffers and histories, kept from push to push; made here, so that the
         # first push does not wait for the parameters to be prepared
-        self._runner = ChainRunner(model.stack, self._seed_z, n_chains=1, gibbs_steps=self._steps,
+        self._runner = ChainRunner(model.stack, self._seed_z, n_chains=1, gibbs_steps=options.gibbs_steps,
                                    rngs=[self._chain_rng], dtype=np.dtype("float32"), init_noise=0.01,
                                    mean_field_last=False, draws="frame", chunk_frames=STREAM_CHUNK_FRAMES)
-        self._raw = np.empty((0, len(model.channel_names)))    # decoded frames not yet smoothed
-        self._done = np.empty((0, len(model.channel_names)))   # the last (up to) two smoothed frames
         self._emitted = 0
         self._closed = False
 
@@ -210,7 +184,7 @@ class GestureStream:
     @property
     def delay_s(self) -> float:
         """How far past a frame's time the audio must reach before the frame can leave."""
-        frames = (self._block - 1) + self._w + (2 if self._smooth else 0)
+        frames = (self._block - 1) + self._w + self._stages.delay_frames
         return frames / self.fps + self.margin_s
 
     @property
@@ -294,9 +268,9 @@ class GestureStream:
             pitch, intensity = normalise_prosody(pitch_hz, intensity_db, config=self._prosody_cfg, reference=ref)
             self._pitch.extend(pitch.tolist())
             self._intensity.extend(intensity.tolist())
-            self._pitch_hz.extend(pitch_hz.tolist())
-            self._intensity_db.extend(intensity_db.tolist())
-            self._level_db.extend([ref.level_db] * len(pitch_hz))
+            self._speech.pitch_hz.extend(pitch_hz.tolist())
+            self._speech.intensity_db.extend(intensity_db.tolist())
+            self._speech.level_db.extend([ref.level_db] * len(pitch_hz))
             # drop audio no later block's window reaches (the last one may reach back `need`)
             keep_from = min(int(math.floor((len(self._pitch) / self.fps - self.context_s) * self.sr)),
                             self._n_samples - need) - 1
@@ -337,98 +311,14 @@ class GestureStream:
         return z[0]
 
     def _finish(self, z: np.ndarray, *, final: bool) -> np.ndarray:
-        m = self.model
-        if z.shape[0]:
-            if self._pauses.variance is not None:
-                z = self._pauses.variance.apply(z)      # as generate(): the output, not the chain's history
-            # decoding keeps Euler angles continuous: each frame nearest the one before
-            arms = m.arm_space.decode(m.arm_space.denormalise(z), reference_deg=self._last_decoded)
-            self._last_decoded = arms[-1]
-            self._raw = np.concatenate([self._raw, self._paused(arms, final=final)])
-        if not self._smooth:
-            ready, self._raw = self._raw, self._raw[:0]
-        else:
-            ready = self._smooth_ready(final)
-        if not ready.shape[0]:
-            return np.empty((0, m.neutral_pose.shape[0]))
-        self._emitted += ready.shape[0]
-        return m.arm_space.merge(ready)
-
-    # the rest weight of a frame is computed on this much speech before it (longer pauses are at
-    # rest whatever came before them: delay_s + rise_s is well under it)
-    _REST_WINDOW_S = 3.0
-
-    def _paused(self, arms: np.ndarray, *, final: bool) -> np.ndarray:
-        """The pause and emphasis stage (:mod:`.pauses`, :mod:`.emphasis`) and the range limit
-        (:mod:`gesturegen.models.ranges`) of newly decoded frames."""
-        p = self._pauses
-        if not (p.retime or p.rest or p.emphasis or p.limit is not None):
-            return arms
-        if p.retime:                      # the retiming plays from the model's frames kept here
-            self._decoded = np.concatenate([self._decoded, arms])
-        n = arms.shape[0]
-        space = self.model.arm_space
-        cfg_t, cfg_r = p.retime_config, p.rest_config
-        pos = np.empty(n)
-        weights = np.zeros(n)
-        t0 = self._n_paused
-        if p.retime:                      # each frame's speech level as heard by then (offline: speech_level)
-            levels = level_ramp(self._intensity_db[t0:t0 + n], level_db=self._level_db[t0:t0 + n],
-                                below_db=cfg_t.below_db, ramp_db=cfg_t.ramp_db)
-        for j in range(n):                # the rules' states advance frame by frame
-            t = self._n_paused
-            if p.retime:
-                pos[j] = self._retimer.step(float(levels[j])) - self._decoded_start
-            if p.rest:
-                # the speech up to the label window ahead (whatever the pushes' sizes), or all at the end
-                end = len(self._intensity_db) if final else min(t + self._w + 1, len(self._intensity_db))
-                start = max(0, end - int(round(self._REST_WINDOW_S * self.fps)))
-                active = speech_activity(self._pitch_hz[start:end], self._intensity_db[start:end], fps=self.fps,
-                                         config=cfg_r, reference=SpeechReference(0.0, self._level_db[t]))
-                w = rest_weight(active, fps=self.fps, config=cfg_r,
-                                start_at_rest=start == 0 and p.start_at_rest, at=t - start)
-                weights[j] = self._rest_w = leave_rest_by(w, self._rest_w, fps=self.fps, config=cfg_r)
-            self._n_paused += 1
-        if p.retime:                      # each frame between its two neighbours, as retime() does
-            x = self._decoded
-            i0 = np.floor(pos).astype(np.int64)
-            i1 = np.minimum(i0 + 1, x.shape[0] - 1)
-            out = x[i0] + (pos - i0)[:, None] * (x[i1] - x[i0])
-        else:
-            out = arms
-        if p.emphasis:                    # against the speech level heard by each frame's time
-            gain = emphasis_gain(self._intensity_db[t0:t0 + n], level_db=self._level_db[t0:t0 + n],
-                                 config=p.emphasis_config)
-            out = np.stack([self._emphasiser.step(out[j], gain[j]) for j in range(n)])
-        if p.limit is not None:           # encoded continuing from the last push's features
-            out, self._last_features = limit_arms(out, space.codec, p.limit, previous=self._last_features,
-                                                  frame_by_frame=True)
-        if p.rest:                        # the blend is frame by frame: all of this push's in one call
-            out = blend_to_rest(out, rest_of(p, space), weights, joints=space.joint_rotations)
-        if p.retime:                      # frames before the play position are not needed again
-            drop = max(0, int(math.floor(self._retimer.position)) - self._decoded_start - 1)
-            self._decoded = self._decoded[drop:]
-            self._decoded_start += drop
+        """The stages after the model on the new frames: the frames that are final."""
+        self._speech.t0, self._speech.final = self._n_staged, final
+        out = self._stages.step(z)
+        self._n_staged += z.shape[0]
+        if not out.shape[0]:
+            return np.empty((0, self.model.neutral_pose.shape[0]))
+        self._emitted += out.shape[0]
         return out
-
-    def _smooth_ready(self, final: bool) -> np.ndarray:
-        """Smoothed frames that no longer wait for look-ahead; keeps the last two for the next call."""
-        m, out = self.model, []
-        # the first two frames of a motion are kept as they are (the smoothing starts at frame 2)
-        while self._done.shape[0] < 2 and self._raw.shape[0]:
-            out.append(self._raw[0])
-            self._done = np.concatenate([self._done, self._raw[:1]])
-            self._raw = self._raw[1:]
-        n_final = self._raw.shape[0] if final else self._raw.shape[0] - 2
-        if n_final > 0 and self._done.shape[0] == 2:
-            window = np.concatenate([self._done, self._raw])
-            sm = smooth_motion(window, self._wrist_fn, fps=m.fps, threshold=m.max_wrist_accel,
-                               recheck=self._smooth != "paper", frames=2 + n_final)
-            new = sm[2:]
-            out.extend(new)
-            self._done = np.concatenate([self._done, new])[-2:]
-            self._raw = self._raw[n_final:]
-        return np.asarray(out).reshape(-1, self._raw.shape[1])
 
 
 def stream_motion(model, audio, *, sr: int | None = None, piece_s: float = PIECE_S, **kwargs):

@@ -26,6 +26,7 @@ from __future__ import annotations
 import copy
 import os
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -60,6 +61,25 @@ _POOL_ARRAYS = ("correlations", "prosody", "pool_style")
 # Generation writes at most this frame rate by default, interpolating a slower model up to its
 # capture's rate (GestureModel.output_fps).
 OUTPUT_FPS = 30.0
+
+
+
+@dataclass(frozen=True)
+class StyleRecord:
+    """What one style generates with (:meth:`GestureModel.style_record`): the ``model`` that
+    generates it (the style's own, or the shared one), and that model's settings for it, as
+    training calibrated them: the strength of its strokes (``emphasis_scale``, 1 where none
+    was calibrated), its pose-spread compensation (``variance_scaling``, None for none), the
+    pace of its pauses (``pause_pace``, None: the retiming's default) and the pose its arms
+    rest in (``rest_pose``, arm channels in degrees: its own pause pose, else the corpus's
+    rest pose; None for a model without one)."""
+
+    style: str
+    model: GestureModel
+    emphasis_scale: float
+    variance_scaling: VarianceScaling | None
+    pause_pace: float | None
+    rest_pose: np.ndarray | None
 
 
 class GestureModel(ArmSpaceFields):
@@ -335,6 +355,14 @@ class GestureModel(ArmSpaceFields):
 
     def _checked_paces(self, paces: Mapping[str, float]) -> dict[str, float]:
         return self._per_style_numbers("pause_pace", paces, lambda v: 0 < v <= 1, "the pace", "in (0, 1]")
+
+    def style_record(self, style: str | None = None) -> StyleRecord:
+        """Everything generation reads of this model for ``style`` (default: the default
+        style), in one record; ConfigError naming the model's styles for an unknown one."""
+        style = self.resolve_style(style)
+        m = self.style_models.get(style, self)
+        return StyleRecord(style, m, m.emphasis_scale.get(style, 1.0), m.variance_scaling.get(style),
+                           m.pause_pace.get(style), m.rest_pose(style) if m.arm_space.has_rest else None)
 
     def rest_pose(self, style: str | None = None) -> np.ndarray | None:
         """The pose (arm channels, degrees) ``style``'s arms come to in pauses: its own pause

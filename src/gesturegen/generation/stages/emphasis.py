@@ -3,7 +3,7 @@
 The model's own motion follows the speech's timing only loosely (docs/model-selection.md,
 "How much of the synchrony is the model's own"). People's strokes are larger on the loud,
 stressed parts of their speech. This stage, applied after the retiming and before the rest
-blend (docs/design "Pauses"), scales each frame's excursion from a moving centre
+blend (docs/design.md, "The stages after the model"), scales each frame's excursion from a moving centre
 of the motion by a gain set by the frame's loudness:
 
     centre_t = centre_{t-1} + alpha (x_t - centre_{t-1}),  alpha = 1 - exp(-1 / (centre_s fps))
@@ -28,9 +28,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .pauses import check_settings, level_ramp
+from .speech import check_settings, level_ramp
+from .stage import Choice, Live, Offline, Stage, Switch, on_or_off
 
-__all__ = ["EmphasisConfig", "emphasis_gain", "Emphasiser", "emphasise"]
+__all__ = ["STAGE", "EmphasisConfig", "emphasis_gain", "Emphasiser", "emphasise"]
 
 
 @dataclass(frozen=True)
@@ -124,3 +125,36 @@ def emphasise(arms: np.ndarray, gain: np.ndarray, *, fps: float, config: Emphasi
     for t in range(x.shape[0]):
         out[t] = e.step(x[t], g[t])
     return out
+
+
+def _settings(choice: Choice):
+    return EmphasisConfig(scale=choice.record.emphasis_scale) if choice.value else None
+
+
+def _offline(config: EmphasisConfig, arms, run: Offline):
+    sp = run.speech
+    gain = emphasis_gain(sp.intensity_db, level_db=sp.reference.level_db, config=config)
+    return emphasise(arms, gain, fps=run.model.fps, config=config)
+
+
+class _Live:
+    """:class:`Emphasiser` frame by frame, against the speech level heard by each frame's time."""
+
+    delay_frames = 0
+
+    def __init__(self, config: EmphasisConfig, run: Live):
+        self.config, self.speech = config, run.speech
+        self.emphasiser = Emphasiser(fps=run.model.fps, config=config)
+
+    def step(self, arms):
+        sp, t0, n = self.speech, self.speech.t0, arms.shape[0]
+        gain = emphasis_gain(sp.intensity_db[t0:t0 + n], level_db=sp.level_db[t0:t0 + n], config=self.config)
+        return np.stack([self.emphasiser.step(arms[j], gain[j]) for j in range(n)])
+
+
+STAGE = Stage(
+    name="emphasis", does="lets the strokes grow with the speech's loudness and shrink when it is soft",
+    acts_on="arms", settings=_settings, offline=_offline, live=_Live,
+    switch=Switch("emphasis", True, lambda v: on_or_off("emphasis", v),
+                  (("--no-emphasis", False, "play the model's strokes at their own size, not larger where "
+                                     "the speech is loud and smaller where it is soft"),)))

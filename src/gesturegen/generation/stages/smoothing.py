@@ -59,13 +59,14 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from ..errors import ConfigError
-from ..motion.kinematics import ancestors, forward_kinematics, joint_positions
-from ..motion.rotations import euler_to_matrix
-from ..motion.trajectory import backward_acceleration
-from ..motion.types import Skeleton
+from ...errors import ConfigError
+from ...motion.kinematics import ancestors, forward_kinematics, joint_positions
+from ...motion.rotations import euler_to_matrix
+from ...motion.trajectory import backward_acceleration
+from ...motion.types import Skeleton
+from .stage import Choice, Live, Offline, Stage, Switch
 
-__all__ = ["smooth_motion", "wrist_acceleration", "wrist_position_fn", "arm_space_wrist_fn",
+__all__ = ["STAGE", "check_smooth", "smooth_motion", "wrist_acceleration", "wrist_position_fn", "arm_space_wrist_fn",
            "FILTER_WEIGHTS", "SPIKE_RATIOS", "RECHECK_STEPS", "SLOW_DOWN"]
 
 # Paper, section 3.5: weights of x_t, (x'_{t-1}, x_{t+1}), (x'_{t-2}, x_{t+2}).
@@ -389,3 +390,71 @@ def smooth_motion(x: np.ndarray, wrist_fn: WristFn, *, fps: float, threshold: fl
             one_frame(t)
             t += 1
     return (out, spikes) if return_spikes else out
+
+
+def check_smooth(smooth) -> bool | str:
+    """The ``smooth`` option of generation: True, False or "paper" (ConfigError otherwise)."""
+    if isinstance(smooth, (bool, np.bool_)):
+        return bool(smooth)
+    if isinstance(smooth, str) and smooth == "paper":
+        return smooth
+    raise ConfigError("smooth", f"expected True, False or 'paper', got {smooth!r}")
+
+
+def _settings(choice: Choice):
+    return choice.value or None            # True (with the re-check), "paper", or None: off
+
+
+def _offline(mode, arms, run: Offline):
+    space = run.model.arm_space
+    if arms.shape[0] < 3:
+        return arms
+    return smooth_motion(arms, arm_space_wrist_fn(space), fps=run.model.fps, threshold=space.max_wrist_accel,
+                         recheck=mode != "paper")
+
+
+class _Live:
+    """The smoothing as frames arrive: a frame is smoothed once the two after it have come
+    (its filter reads them), and the last two smoothed frames are kept for the next ones."""
+
+    delay_frames = 2
+
+    def __init__(self, mode, run: Live):
+        self.mode, self.speech, self.fps = mode, run.speech, float(run.model.fps)
+        space = run.model.arm_space
+        self.wrist_fn, self.threshold = arm_space_wrist_fn(space), space.max_wrist_accel
+        self.raw = None                  # frames not yet smoothed
+        self.done = None                 # the last (up to) two smoothed frames
+
+    def step(self, arms):
+        if self.raw is None:
+            if not arms.shape[0]:
+                return arms
+            self.raw, self.done = arms[:0], arms[:0]
+        if arms.shape[0]:
+            self.raw = np.concatenate([self.raw, arms])
+        out = []
+        # the first two frames of a motion are kept as they are (the smoothing starts at frame 2)
+        while self.done.shape[0] < 2 and self.raw.shape[0]:
+            out.append(self.raw[0])
+            self.done = np.concatenate([self.done, self.raw[:1]])
+            self.raw = self.raw[1:]
+        n_final = self.raw.shape[0] if self.speech.final else self.raw.shape[0] - 2
+        if n_final > 0 and self.done.shape[0] == 2:
+            window = np.concatenate([self.done, self.raw])
+            sm = smooth_motion(window, self.wrist_fn, fps=self.fps, threshold=self.threshold,
+                               recheck=self.mode != "paper", frames=2 + n_final)
+            new = sm[2:]
+            out.extend(new)
+            self.done = np.concatenate([self.done, new])[-2:]
+            self.raw = self.raw[n_final:]
+        return np.asarray(out).reshape(-1, self.raw.shape[1])
+
+
+STAGE = Stage(
+    name="smooth", does="the paper's wrist-acceleration smoothing (section 3.5), with our re-check",
+    acts_on="arms", settings=_settings, offline=_offline, live=_Live,
+    switch=Switch("smooth", True, check_smooth,
+                  (("--no-smooth", False, "skip the paper's wrist-acceleration smoothing"),
+                   ("--paper-smoothing", "paper", "the paper's smoothing exactly as written, without our re-check "
+                                                  "of the frames its low-pass filter pushes above the threshold"))))

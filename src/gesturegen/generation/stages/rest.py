@@ -1,18 +1,8 @@
-"""Pauses: the arms slow down between words and come to rest between phrases.
+"""The rest stage: the arms come to rest in the pauses between phrases (docs/design.md,
+"The stages after the model", "Pauses").
 
-People gesture while they speak, slow down in the gaps between words and lower their hands in
-the pauses between phrases; the model's own motion goes on at its own pace through both.
-This module holds the two explicit mechanisms generation applies on top of the model
-(docs/design "Pauses"), after decoding and before the smoothing:
-
-**Retiming** (:func:`retime`): the model's motion is played at a rate set by the speech. In
-the quiet frames between words it plays at ``RetimeConfig.slow`` of real time; when speech
-resumes it plays faster (up to ``fast``) until it has caught up with the speech. The played
-position never runs ahead of real time, so the rule is causal and a stream applies it as
-offline generation does, and the motion lags the speech it was generated for by at most
-what the last gaps held back.
-
-**Rest** in pauses:
+People lower their hands in the pauses between phrases; the model's own motion goes on
+through them.
 
 1. **Speech activity** per frame (:func:`speech_activity`): a frame is speech when its
    intensity is within ``RestConfig.below_db`` of the recording's speech level (the median
@@ -29,32 +19,31 @@ what the last gaps held back.
    the rest pose's by that weight (quaternion slerp, so the path is the shortest rotation).
 
 The rest pose is learned from the training motion: the median arm pose of the frames in
-which both wrists hang below the gesture threshold and hardly move (``gesturegen prepare``).
+which both wrists hang below the gesture threshold and hardly move (``gesturegen prepare``);
+a style whose person holds the hands elsewhere in long pauses has a pause pose of its own
+(calibrated at training). Live, a frame's rest weight sees the speech up to the label
+window's edge ahead of it, so the arms leave rest later than offline when speech resumes,
+no faster than the offline ramp (:func:`leave_rest_by`).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import functools
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..audio.prosody import SpeechReference, speech_reference
-from ..data.resample import slerp
-from ..errors import ConfigError
-from ..motion.rotations import euler_to_quaternion, joints_by_order, nearest_euler, quaternion_to_euler
+from ...audio.prosody import SpeechReference, speech_reference
+from ...data.resample import slerp
+from ...errors import ConfigError
+from ...motion.rotations import euler_to_quaternion, joints_by_order, nearest_euler, quaternion_to_euler
+from .speech import SILENT_DB, check_settings
+from .stage import Choice, Live, Offline, Stage, Switch
 
-# Intensity (dB) at or below which a frame is digital silence: Praat's -300 dB for all-zero
-# samples, floored at 0 dB by the prosody extraction.
-SILENT_DB = 0.0
-
-__all__ = ["RestConfig", "RetimeConfig", "speech_activity", "level_ramp", "speech_level", "rest_weight",
-           "leave_rest_by", "blend_to_rest", "retime", "play_positions", "Retimer"]
+__all__ = ["STAGE", "RestConfig", "RestSettings", "speech_activity", "rest_weight", "leave_rest_by",
+           "blend_to_rest"]
 
 
-@dataclass(frozen=True)
 class RestConfig:
     """Settings of the rest mechanism (docs/design "Pauses"); times in seconds.
 
@@ -87,18 +76,6 @@ class RestConfig:
 
     def __post_init__(self):
         check_settings(self, "rest", positive=("below_db", "rise_s", "lead_s", "blend_in_s"))
-
-
-def check_settings(config, prefix: str, *, positive: tuple[str, ...] = ()) -> None:
-    """Every field of a settings dataclass a number >= 0, those in ``positive`` > 0
-    (ConfigError naming ``prefix.field`` otherwise)."""
-    for f in dataclasses.fields(config):
-        v = getattr(config, f.name)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-            raise ConfigError(f"{prefix}.{f.name}", f"must be a number >= 0, got {v!r}")
-    for name in positive:
-        if getattr(config, name) == 0:
-            raise ConfigError(f"{prefix}.{name}", "must be > 0")
 
 
 def _runs(values: list, of: bool) -> list[tuple[int, int]]:
@@ -149,9 +126,6 @@ def speech_activity(pitch_hz, intensity_db, *, fps: float, config: RestConfig | 
     return np.array(active, dtype=bool)
 
 
-# Up to this many frames (a live stream's push) level_ramp runs in Python floats: the same
-# arithmetic, without numpy's cost per call.
-_FEW_FRAMES = 64
 
 
 def _smoothstep(x):
@@ -300,119 +274,75 @@ def _rest_quaternions(rest: bytes, joints: tuple) -> list[tuple[str, np.ndarray,
     return out
 
 
+
 @dataclass(frozen=True)
-class RetimeConfig:
-    """Settings of the retiming (docs/design "Pauses").
+class RestSettings:
+    """The rest stage of one utterance: its rules, the style's pose (arm channels, degrees)
+    and whether the output starts at rest (not when an initial pose is given)."""
 
-    Parameters
-    ----------
-    slow : float
-        Rate of play (of real time) in a quiet frame.
-    fast : float
-        The fastest rate at which the motion catches up once speech resumes.
-    catch_per_s : float
-        How quickly it catches up: in speech the rate is ``1 + catch_per_s × lag`` (the lag in
-        seconds), at most ``fast``.
-    below_db : float
-        As :class:`RestConfig`: a frame this many dB under the speech level is quiet ...
-    ramp_db : float
-        ... and one ``ramp_db`` above that is fully speech (the rate ramps in between).
-    """
-
-    slow: float = 0.3
-    fast: float = 1.6
-    catch_per_s: float = 4.0
-    below_db: float = 20.0
-    ramp_db: float = 10.0
-
-    def __post_init__(self):
-        check_settings(self, "retime", positive=("ramp_db",))
-        if not 0 < self.slow <= 1:
-            raise ConfigError("retime.slow", f"must be in (0, 1], got {self.slow!r}")
-        if self.fast < 1:
-            raise ConfigError("retime.fast", f"must be >= 1, got {self.fast!r}")
+    config: RestConfig
+    pose: np.ndarray
+    start_at_rest: bool
 
 
-def level_ramp(intensity_db, *, level_db, below_db: float, ramp_db: float) -> np.ndarray:
-    """Each frame's loudness on [0, 1]: 0 at ``below_db`` under the speech level ``level_db``
-    (one number, or one per frame as a stream knows it) and quieter, and for digital silence;
-    1 from ``ramp_db`` above that; linear in dB between."""
-    db = np.asarray(intensity_db, dtype=np.float64)
-    if db.ndim == 1 and db.size <= _FEW_FRAMES:                # a stream's push: plain floats, same numbers
-        out = []
-        level = np.asarray(level_db, dtype=np.float64)
-        refs = [float(level)] * db.size if level.ndim == 0 else level.tolist()
-        if len(refs) != db.size:
-            raise ValueError(f"level_db has {len(refs)} values for {db.size} frames")
-        for d, ref in zip(db.tolist(), refs):
-            d = d if math.isfinite(d) else -math.inf
-            out.append(min(max((d - (ref - below_db)) / ramp_db, 0.0), 1.0) if d > SILENT_DB else 0.0)
-        return np.array(out, dtype=np.float64)
-    db = np.where(np.isfinite(db), db, -np.inf)
-    level = np.clip((db - (np.asarray(level_db, dtype=np.float64) - below_db)) / ramp_db, 0.0, 1.0)
-    return np.where(db > SILENT_DB, level, 0.0)               # digital silence is quiet
+def _check_rest(value):
+    if not (value is None or isinstance(value, (bool, np.bool_))):
+        raise ConfigError("rest", f"expected True or False, got {value!r}")
+    return None if value is None else bool(value)
 
 
-def speech_level(pitch_hz, intensity_db, *, config: RetimeConfig | None = None,
-                 reference: SpeechReference | None = None) -> np.ndarray:
-    """How much each frame is speech, in [0, 1]: 0 at ``below_db`` under the speech level and
-    quieter, 1 from ``ramp_db`` above that (the speech level: :func:`speech_reference`)."""
-    config = RetimeConfig() if config is None else config
-    ref = speech_reference(pitch_hz, intensity_db) if reference is None else reference
-    return level_ramp(intensity_db, level_db=ref.level_db, below_db=config.below_db, ramp_db=config.ramp_db)
+def _settings(choice: Choice):
+    has = choice.model.arm_space.has_rest
+    if choice.value and not has:
+        raise ConfigError("rest", "the model has no rest pose (its corpus was prepared before rest poses were "
+                                  "measured); prepare and train again, or generate without rest")
+    if not (has if choice.value is None else choice.value):
+        return None
+    return RestSettings(RestConfig(), choice.record.rest_pose, choice.start_at_rest)
 
 
-class Retimer:
-    """The retiming's rule, one frame at a time: where in the model's motion each output frame plays.
-
-    ``step(level)`` takes a frame's :func:`speech_level` and returns its play position, in
-    frames of the model's motion (0 for the first frame; never more than the frame's own
-    index). The state is two numbers, so a stream keeps one and offline generation runs it
-    over all frames (:func:`play_positions`): both give the same positions.
-    """
-
-    def __init__(self, *, fps: float, config: RetimeConfig | None = None):
-        self.config = RetimeConfig() if config is None else config
-        self.fps = float(fps)
-        self.frame = -1
-        self.position = 0.0
-
-    def step(self, level: float) -> float:
-        c = self.config
-        self.frame += 1
-        if self.frame == 0:
-            return 0.0
-        lag = (self.frame - 1) - self.position              # frames held back so far
-        rate = c.slow + (1.0 - c.slow) * float(level)
-        if level > 0.5:
-            rate = min(c.fast, max(rate, 1.0 + c.catch_per_s * lag / self.fps))
-        self.position += min(rate, 1.0 + lag)                # never ahead of real time
-        return self.position
+def _offline(s: RestSettings, arms, run: Offline):
+    sp, fps, space = run.speech, run.model.fps, run.model.arm_space
+    active = speech_activity(sp.pitch_hz, sp.intensity_db, fps=fps, config=s.config, reference=sp.reference)
+    w = rest_weight(active, fps=fps, config=s.config, start_at_rest=s.start_at_rest)
+    return blend_to_rest(arms, s.pose, w, joints=space.joint_rotations)
 
 
-def play_positions(level, *, fps: float, config: RetimeConfig | None = None) -> np.ndarray:
-    """:class:`Retimer` over every frame [shape=(n,), float64], frames of the model's motion."""
-    r = Retimer(fps=fps, config=config)
-    return np.array([r.step(v) for v in np.asarray(level, dtype=np.float64)])
+# the rest weight of a frame is computed on this much speech before it (longer pauses are at
+# rest whatever came before them: the stream's delay + rise_s is well under it)
+_LIVE_WINDOW_S = 3.0
 
 
-def retime(frames: np.ndarray, positions: np.ndarray) -> np.ndarray:
-    """The frames at fractional play positions, by linear interpolation between neighbours.
+class _Live:
+    """The rest weight frame by frame, on the speech heard up to the label window ahead of
+    each frame (all of it at the end), never leaving rest faster than the offline ramp."""
 
-    Parameters
-    ----------
-    frames : np.ndarray [shape=(n, C)]
-        The model's motion (arm channels, continuous over time).
-    positions : np.ndarray [shape=(m,)]
-        Play positions in [0, n - 1] (:func:`play_positions`).
+    delay_frames = 0
 
-    Returns
-    -------
-    np.ndarray [shape=(m, C)]
-    """
-    x = np.asarray(frames, dtype=np.float64)
-    pos = np.clip(np.asarray(positions, dtype=np.float64), 0.0, x.shape[0] - 1)
-    i0 = np.floor(pos).astype(np.int64)
-    i1 = np.minimum(i0 + 1, x.shape[0] - 1)
-    frac = (pos - i0)[:, None]
-    return x[i0] + frac * (x[i1] - x[i0])
+    def __init__(self, s: RestSettings, run: Live):
+        self.s, self.speech, self.fps = s, run.speech, float(run.model.fps)
+        self.joints = run.model.arm_space.joint_rotations
+        self.weight = 1.0 if s.start_at_rest else 0.0      # the last frame's
+        self.window = int(round(_LIVE_WINDOW_S * self.fps))
+
+    def step(self, arms):
+        sp, cfg, n = self.speech, self.s.config, arms.shape[0]
+        weights = np.zeros(n)
+        for j in range(n):
+            t = sp.t0 + j
+            end = len(sp.intensity_db) if sp.final else min(t + sp.ahead + 1, len(sp.intensity_db))
+            start = max(0, end - self.window)
+            active = speech_activity(sp.pitch_hz[start:end], sp.intensity_db[start:end], fps=self.fps,
+                                     config=cfg, reference=SpeechReference(0.0, sp.level_db[t]))
+            w = rest_weight(active, fps=self.fps, config=cfg, start_at_rest=start == 0 and self.s.start_at_rest,
+                            at=t - start)
+            weights[j] = self.weight = leave_rest_by(w, self.weight, fps=self.fps, config=cfg)
+        return blend_to_rest(arms, self.s.pose, weights, joints=self.joints)
+
+
+STAGE = Stage(
+    name="rest", does="brings the arms to the style's rest pose in the pauses between phrases",
+    acts_on="arms", settings=_settings, offline=_offline, live=_Live,
+    switch=Switch("rest", None, _check_rest,
+                  (("--no-rest", False, "keep the arms moving through pauses instead of bringing them "
+                                "to rest"),)))

@@ -1,0 +1,75 @@
+"""The frame-rate stage: the finished motion at the output frame rate (docs/design.md, "The
+stages after the model").
+
+A model trained at 15 fps from 30 fps capture writes 30 fps by default (its
+``output_fps``): every channel is interpolated by a natural cubic spline through the
+model's frames. A stream gives the model's own frames; only whole files are resampled.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from ...data.channels import rotation_channel_index, unwrap_degrees
+from ...errors import ConfigError
+from ...motion.types import Motion
+from .stage import Choice, Offline, Stage
+
+__all__ = ["STAGE", "check_fps", "at_frame_rate"]
+
+
+def check_fps(model, fps) -> float:
+    """The output frame rate: ``fps``, or the model's :attr:`~gesturegen.models.GestureModel.output_fps`."""
+    if fps is None:
+        return model.output_fps
+    try:
+        out = float(fps)
+    except (TypeError, ValueError):
+        raise ConfigError("fps", f"expected a frame rate in frames per second, got {fps!r}") from None
+    if not (math.isfinite(out) and 1.0 <= out <= 1000.0):
+        raise ConfigError("fps", f"expected a frame rate between 1 and 1000 frames per second, got {fps!r}")
+    return out
+
+
+def at_frame_rate(motion: Motion, fps: float) -> Motion:
+    """``motion`` at another frame rate, ``round(duration x fps)`` frames at ``t = k / fps``.
+
+    Every channel (rotations unwrapped to continuous degrees) is interpolated by a natural
+    cubic spline through the frames, so the wrists' acceleration stays continuous at the
+    original frames (linear interpolation or slerp would put a kink there and double the
+    measured acceleration); frames after the last one hold it. For generated motion, whose
+    frames are close together, this is the curve the frames sample.
+    """
+    if abs(fps - motion.fps) <= 1e-6 * fps:
+        return motion
+    n = max(1, int(round(motion.n_frames * fps / motion.fps)))
+    values = np.asarray(motion.values, dtype=np.float64)
+    if values.shape[0] < 2:
+        return motion.with_values(np.repeat(values[:1], n, axis=0), frame_time=1.0 / fps)
+    # only the channels that move are interpolated (generated motion moves the arms alone);
+    # the spline of a constant is that constant
+    moving = np.flatnonzero((values != values[:1]).any(axis=0))
+    out = np.repeat(values[:1], n, axis=0)
+    if moving.size:
+        rot = np.isin(moving, rotation_channel_index(motion.skeleton))
+        cont = unwrap_degrees(values[:, moving], columns=np.flatnonzero(rot))
+        t_src = np.arange(values.shape[0]) / motion.fps
+        t = np.minimum(np.arange(n) / fps, t_src[-1])
+        out[:, moving] = CubicSpline(t_src, cont, axis=0, bc_type="natural")(t)
+    return motion.with_values(out, frame_time=1.0 / fps)
+
+
+def _settings(choice: Choice):
+    return choice.value
+
+
+def _offline(fps, motion: Motion, _run: Offline) -> Motion:
+    return at_frame_rate(motion, fps)
+
+
+STAGE = Stage(name="frame_rate", does="resamples the motion to the output frame rate (a cubic spline per channel)",
+              acts_on="motion", settings=_settings, offline=_offline, live=None,
+              option_text="`--fps F`")
