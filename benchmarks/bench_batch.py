@@ -34,8 +34,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_generate import default_model_dir, emit, speech_samples  # noqa: E402
 
 from gesturegen.defaults import GIBBS_STEPS  # noqa: E402
-from gesturegen.generation import generate, seed_frames  # noqa: E402
-from gesturegen.generation.files import FileJob, generate_files  # noqa: E402
+from gesturegen.generation import generate, generation_options  # noqa: E402
+from gesturegen.generation.files import FileJob, FileOptions, generate_files  # noqa: E402
 from gesturegen.generation.pool import BATCH_SIZE, usable_cores  # noqa: E402
 from gesturegen.models import GestureModel  # noqa: E402
 from gesturegen.motion.bvh import write_bvh  # noqa: E402
@@ -75,8 +75,7 @@ def run(*, model: str | Path | None = None, files: int = FILES, seconds: float =
     speech_s = files * seconds
     r = {"benchmark": "batch", "files": files, "seconds_each": seconds, "speech_s": speech_s,
          "batch_size": BATCH_SIZE, "cores": usable_cores(), "load_average_start": list(os.getloadavg())}
-    options = dict(pose=seed_frames(gm), correlation="sample", gibbs_steps=GIBBS_STEPS, smooth=True, style=None,
-                   render=None)
+    options = FileOptions(generation_options(gm, gibbs_steps=GIBBS_STEPS))
     with tempfile.TemporaryDirectory(prefix="bench-batch-") as tmp:
         tmp = Path(tmp)
         (tmp / "in").mkdir()

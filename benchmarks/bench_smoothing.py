@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from gesturegen._atomic import atomic_open
-from gesturegen.generation.smoothing import smooth_motion, wrist_acceleration, wrist_position_fn
+from gesturegen.generation.stages.smoothing import smooth_motion, wrist_acceleration, wrist_position_fn
 from gesturegen.motion.types import Motion, Skeleton
 from gesturegen.render.video import render_video
 

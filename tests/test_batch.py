@@ -18,8 +18,8 @@ from threadpoolctl import threadpool_info
 from gesturegen.audio.load import load_audio
 from gesturegen.cli import main
 from gesturegen.errors import AudioError, ConfigError, GestureGenError
-from gesturegen.generation import generate, generate_many, seed_frames
-from gesturegen.generation.files import FileJob, find_speech, generate_files
+from gesturegen.generation import generate, generate_many, generation_options, seed_frames
+from gesturegen.generation.files import FileJob, FileOptions, find_speech, generate_files
 from gesturegen.generation.generate import generate_batch
 from gesturegen.generation.pool import map_batches, plan_batches
 from gesturegen.models import GestureModel
@@ -57,8 +57,7 @@ def speech_dir(tmp_path_factory, pieces):
 
 
 def _options(model, **kw):
-    return dict(pose=seed_frames(model), correlation="sample", gibbs_steps=30, smooth=True, style=None,
-                render=None, **kw)
+    return FileOptions(generation_options(model, gibbs_steps=30), **kw)
 
 
 def _jobs(files, out: Path):
@@ -95,8 +94,7 @@ def test_a_bad_utterance_fails_alone_and_leaves_its_batch_as_it_was(model, piece
         sf.write(paths[-1], xs[k], sr)
     broken = tmp_path / "broken.wav"
     broken.write_text("not audio")
-    pose = seed_frames(model)
-    kw = dict(pose=pose, correlation="sample", gibbs_steps=30, smooth=True, style=None)
+    kw = dict(options=generation_options(model, gibbs_steps=30))
     good = generate_batch(model, [paths[0], paths[1], paths[2]], seeds=[0, 1, 2], **kw)
     bad = generate_batch(model, [paths[0], broken, paths[2]], seeds=[0, 1, 2], **kw)
     assert isinstance(bad[1], AudioError) and bad[1].path == str(broken)

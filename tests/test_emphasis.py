@@ -11,7 +11,7 @@ from _synthetic_pairs import SR, trained_pair_model
 from gesturegen.cli import main
 from gesturegen.errors import ConfigError
 from gesturegen.generation import GestureStream, generate
-from gesturegen.generation.emphasis import EmphasisConfig, Emphasiser, emphasis_gain, emphasise
+from gesturegen.generation.stages.emphasis import EmphasisConfig, Emphasiser, emphasis_gain, emphasise
 from gesturegen.motion.bvh import read_bvh
 from gesturegen.motion.kinematics import joint_positions
 

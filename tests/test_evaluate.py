@@ -398,7 +398,7 @@ def test_acceleration_is_measured_against_the_corpus_motion_at_its_own_rate(synt
     frame rate as the measured motion), whatever threshold the model carries."""
     from gesturegen.evaluation.metrics import wrist_positions
     from gesturegen.evaluation.quality import holdout_quality
-    from gesturegen.generation.smoothing import wrist_acceleration
+    from gesturegen.generation.stages.smoothing import wrist_acceleration
 
     c = synthetic["corpus"]
     cut = N_TOTAL - HOLDOUT

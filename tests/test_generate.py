@@ -352,7 +352,7 @@ def test_at_frame_rate_passes_through_the_frames_and_follows_a_smooth_curve():
     """15 -> 30 fps: the model's frames are kept, the frames between them lie on the curve
     (a slow rotation), the count is round(duration x fps), a wrap at 180 degrees stays
     continuous, and 30 -> 15 takes every other frame."""
-    from gesturegen.generation.generate import at_frame_rate
+    from gesturegen.generation.stages.frame_rate import at_frame_rate
     from gesturegen.motion.types import Motion, Skeleton
 
     sk = Skeleton(names=["Hips"], parents=[-1], offsets=np.zeros((1, 3)),

@@ -12,7 +12,7 @@ from gesturegen.cli import main
 from gesturegen.data.segments import rest_frames
 from gesturegen.errors import ConfigError
 from gesturegen.generation import GestureStream, generate
-from gesturegen.generation.pauses import RestConfig, speech_activity
+from gesturegen.generation.stages.rest import RestConfig, speech_activity
 from gesturegen.models import GestureModel
 from gesturegen.motion.kinematics import joint_positions
 
@@ -142,7 +142,7 @@ def test_a_file_of_silence_alone_rests(corpus_and_model):
     """No voice at all: every frame is a pause, so the arms stay at rest (the rest pose), not
     wherever the model's motion would take them."""
     from gesturegen.audio.prosody import extract_prosody
-    from gesturegen.generation.pauses import speech_level
+    from gesturegen.generation.stages.retime import speech_level
 
     _, model = corpus_and_model
     silence = np.zeros(5 * 16000, np.float32)

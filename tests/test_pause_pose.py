@@ -140,7 +140,7 @@ def test_pause_pace_follows_how_much_the_person_slows_in_pauses(styles):
     hardly moves in speech, so its ratios are far above any person's: only their order and
     the choice are checked.)"""
     from gesturegen.evaluation.calibration import calibrate_pause_pace, format_pause_pace
-    from gesturegen.generation.generate import check_pauses
+    from gesturegen.generation import generation_options
 
     corpus, _, posed, _ = styles
     paced, report = calibrate_pause_pace(corpus, posed, paces=(0.3, 0.6, 1.0), seeds=(0,))
@@ -153,8 +153,8 @@ def test_pause_pace_follows_how_much_the_person_slows_in_pauses(styles):
         assert gap[got["chosen"]] == min(gap.values())
     assert "| Speech |" in format_pause_pace(report)
     # generation reads the style's pace; the model files keep it
-    assert check_pauses(paced, retime=True, rest=None, style="Speech").retime_config.slow == paced.pause_pace["Speech"]
-    assert check_pauses(posed, retime=True, rest=None, style="Speech").retime_config.slow == 0.3
+    assert generation_options(paced, style="Speech").stages["retime"].slow == paced.pause_pace["Speech"]
+    assert generation_options(posed, style="Speech").stages["retime"].slow == 0.3
     with pytest.raises(ConfigError, match=r"\(0, 1\]"):
         paced.with_pause_pace({"Speech": 1.5})
 

@@ -7,14 +7,8 @@ import pytest
 
 from gesturegen import ConfigError
 from gesturegen.audio.prosody import SpeechReference
-from gesturegen.generation.pauses import (
-    RestConfig,
-    blend_to_rest,
-    leave_rest_by,
-    level_ramp,
-    rest_weight,
-    speech_activity,
-)
+from gesturegen.generation.stages.rest import RestConfig, blend_to_rest, leave_rest_by, rest_weight, speech_activity
+from gesturegen.generation.stages.speech import level_ramp
 from gesturegen.motion.rotations import euler_to_quaternion
 
 FPS = 30.0
@@ -123,7 +117,7 @@ def test_a_pushs_loudness_ramp_is_the_vectorised_rule(monkeypatch):
     """Up to 64 frames (a stream's push) the loudness ramp takes a plain-Python path: the same
     numbers as the numpy rule, for per-frame and single speech levels, non-finite levels and
     digital silence included."""
-    from gesturegen.generation import pauses
+    from gesturegen.generation.stages import speech as pauses
     rng = np.random.default_rng(4)
     windows = []
     for _ in range(200):

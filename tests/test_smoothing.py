@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from gesturegen.errors import ConfigError
-from gesturegen.generation.smoothing import (
+from gesturegen.generation.stages.smoothing import (
     FILTER_WEIGHTS,
     RECHECK_STEPS,
     SPIKE_RATIOS,
@@ -214,7 +214,7 @@ def spiked_arms(n: int, *, seed: int, rng_seed: int, n_spikes: int) -> tuple[np.
 def test_batched_runs_give_the_frames_of_one_at_a_time(monkeypatch, recheck):
     # the loop filters runs of frames ahead and batches their forward kinematics; with runs of
     # one frame it is the algorithm frame by frame: spikes, re-checks and all, bit for bit
-    from gesturegen.generation import smoothing
+    from gesturegen.generation.stages import smoothing
 
     x, threshold = spiked_arms(300, seed=7, rng_seed=11, n_spikes=20)
     batched, spikes_b = smooth_motion(x, planar_wrists, fps=FPS, threshold=threshold, recheck=recheck,

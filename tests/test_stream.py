@@ -14,7 +14,7 @@ from gesturegen.audio.load import load_audio
 from gesturegen.audio.prosody import extract_prosody
 from gesturegen.errors import AudioError, ConfigError
 from gesturegen.generation import GestureStream, seed_frames, smooth_motion, speech_labels, wrist_position_fn
-from gesturegen.generation.generate import at_frame_rate
+from gesturegen.generation.stages.frame_rate import at_frame_rate
 from gesturegen.models import GestureModel
 from gesturegen.models.chains import ChainRunner, run_chains
 from gesturegen.motion.types import Motion

@@ -12,7 +12,7 @@ from _synthetic_pairs import SPEECH_TAKE, quiet_build, two_style_pairs
 
 from gesturegen.cli import main
 from gesturegen.errors import ConfigError, ModelError
-from gesturegen.generation import GestureStream, generate, generate_many, seed_frames, stream_motion
+from gesturegen.generation import GestureStream, generate, generate_many, generation_options, stream_motion
 from gesturegen.generation.generate import generate_batch
 from gesturegen.models import GestureModel, train
 from gesturegen.motion.bvh import read_bvh
@@ -73,8 +73,8 @@ def test_generation_of_either_style_is_that_models(models, wav):
 def test_a_batch_for_a_style_with_its_own_model_needs_that_model(models, wav):
     _, own, combined = models
     with pytest.raises(ConfigError, match="has a model of its own"):
-        generate_batch(combined, [wav], seeds=[0], pose=seed_frames(combined), style="Speech")
-    out = generate_batch(own, [wav], seeds=[0], pose=seed_frames(own), style="Speech")
+        generate_batch(combined, [wav], seeds=[0], options=generation_options(combined, style="Speech"))
+    out = generate_batch(own, [wav], seeds=[0], options=generation_options(own, style="Speech"))
     np.testing.assert_array_equal(out[0].values, generate(own, wav, seed=0).values)
 
 

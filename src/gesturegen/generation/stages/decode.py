@@ -13,19 +13,20 @@ from .stage import Choice, Live, Offline, Stage
 __all__ = ["STAGE"]
 
 
-def _settings(choice: Choice):
-    return choice.model.arm_space
+def _settings(_choice: Choice):
+    return True                                # always on; the arm space is the model's
 
 
-def _offline(space, z, _run: Offline):
+def _offline(_on, z, run: Offline):
+    space = run.model.arm_space
     return space.decode(space.denormalise(z))
 
 
 class _Live:
     delay_frames = 0
 
-    def __init__(self, space, _run: Live):
-        self.space = space
+    def __init__(self, _on, run: Live):
+        self.space = space = run.model.arm_space
         self.last = space.neutral_arms.astype(float)       # as offline: the first frame nearest neutral
 
     def step(self, z):

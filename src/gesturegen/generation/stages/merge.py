@@ -11,19 +11,20 @@ from .stage import Choice, Live, Offline, Stage
 __all__ = ["STAGE"]
 
 
-def _settings(choice: Choice):
-    return choice.model.arm_space
+def _settings(_choice: Choice):
+    return True                                # always on; the skeleton is the model's
 
 
-def _offline(space, arms, run: Offline):
+def _offline(_on, arms, run: Offline):
+    space = run.model.arm_space
     return Motion(space.skeleton, space.merge(arms), 1.0 / run.model.fps)
 
 
 class _Live:
     delay_frames = 0
 
-    def __init__(self, space, _run: Live):
-        self.space = space
+    def __init__(self, _on, run: Live):
+        self.space = run.model.arm_space
 
     def step(self, arms):
         if not arms.shape[0]:

@@ -44,6 +44,7 @@ __all__ = ["STAGE", "RestConfig", "RestSettings", "speech_activity", "rest_weigh
            "blend_to_rest"]
 
 
+@dataclass(frozen=True)
 class RestConfig:
     """Settings of the rest mechanism (docs/design "Pauses"); times in seconds.
 
