@@ -4,6 +4,11 @@
     python scripts/reference_outputs.py -o after/       # on the new one
     cmp -s before/x after/x ... (the script prints a SHA-256 per file; diff the two listings)
 
+``--variants`` adds every stage switch, the other style, another frame rate, a constant
+correlation, an initial pose and live generation with switches (the script drives only the
+command line and ``stream_motion``, so it runs unchanged against an older checkout's
+``src`` on ``PYTHONPATH``).
+
 What it writes, all from the shipped model and the shipped example speech (seed 0 unless
 named): ``generate`` (BVH), ``generate --live`` (BVH), many files at once with two workers
 (BVH per file), a stream pushed in pieces of 1, 3, 7 and 50 ms and 1.6 s (the frames' exact
@@ -55,9 +60,36 @@ def _served(out: Path, work: Path) -> None:
                         "-o", str(out / "serve.bvh"), "--seed", "0"], check=True, capture_output=True)
 
 
+# (name, extra arguments of `gesturegen generate`) for --variants
+VARIANTS = (
+    ("speech-style", ["--style", "Speech"]), ("no-retime", ["--no-retime"]), ("no-rest", ["--no-rest"]),
+    ("no-emphasis", ["--no-emphasis"]), ("no-limit", ["--no-limit"]), ("no-variance", ["--no-variance"]),
+    ("no-smooth", ["--no-smooth"]), ("paper-smoothing", ["--paper-smoothing"]), ("fps-15", ["--fps", "15"]),
+    ("correlation-0.5", ["--correlation", "0.5"]), ("gibbs-5", ["--gibbs-steps", "5"]),
+    ("all-off", ["--no-retime", "--no-rest", "--no-emphasis", "--no-limit", "--no-variance", "--no-smooth"]),
+    ("live-speech-no-rest", ["--live", "--style", "Speech", "--no-rest"]),
+    ("live-paper-no-emphasis", ["--live", "--paper-smoothing", "--no-emphasis", "--seed", "3"]),
+    ("live-all-off", ["--live", "--no-retime", "--no-rest", "--no-emphasis", "--no-limit", "--no-variance",
+                      "--no-smooth"]),
+)
+
+
+def _variants(out: Path, speech: Path) -> None:
+    for name, extra in VARIANTS:
+        _gesturegen("generate", str(HELLO), "-o", str(out / f"variant-{name}.bvh"), *extra)
+    pose = out / "variant-no-retime.bvh"            # an initial pose of the training skeleton
+    _gesturegen("generate", str(HELLO), "-o", str(out / "variant-initial-pose.bvh"), "--initial-pose", str(pose))
+    _gesturegen("generate", str(HELLO), "-o", str(out / "variant-live-initial-pose.bvh"), "--live",
+                "--initial-pose", str(pose))
+    _gesturegen("generate", str(speech), "-o", str(out / "many-speech"), "--workers", "2", "--style", "Speech",
+                "--no-emphasis", "--batch-size", "3")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("-o", "--out", required=True, type=Path, help="folder to write (emptied first)")
+    parser.add_argument("--variants", action="store_true",
+                        help="also every stage switch, style, frame rate and live variant (about a minute more)")
     args = parser.parse_args()
     out = args.out
     shutil.rmtree(out, ignore_errors=True)
@@ -74,6 +106,8 @@ def main() -> int:
         _gesturegen("generate", str(speech), "-o", str(out / "many"), "--workers", "2")
         _streams(out)
         _served(out, work)
+        if args.variants:
+            _variants(out, speech)
     for path in sorted(p for p in out.rglob("*") if p.is_file()):
         print(hashlib.sha256(path.read_bytes()).hexdigest(), path.relative_to(out).as_posix())
     return 0
