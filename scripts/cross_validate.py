@@ -9,7 +9,7 @@
         [--extra-takes PATH ... [--extra-style STYLE]] [--voices PATH ... [--voice-seeds N]
         [--voice-styles STYLE ...]] [--field [--gen-variants KEY=VALUE[,...] ...]] [--json OUT.json]
 
-Per fold (:mod:`gesturegen.evaluation.folds`): ``prepare`` with the fold's validation blocks
+Per fold (:mod:`gesturegen.data.folds`): ``prepare`` with the fold's validation blocks
 held out (one per take with speech; a mirror's pieces at the same times never train), the
 motion-only takes whole, ``train`` with the settings, then the held-out quality measures over
 ``--gen-seeds`` generation seeds and the one-step prediction errors on the blocks. Prints
@@ -466,8 +466,8 @@ def _write_json(args, cfg, calibrate_kw: dict, rows: list[dict]) -> None:
 
 
 def main(argv=None) -> int:
+    from gesturegen.data.folds import write_folds
     from gesturegen.data.representation import DEFAULT_REPRESENTATION, REPRESENTATIONS
-    from gesturegen.evaluation.folds import write_folds
     from gesturegen.models import load_config, parse_overrides
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

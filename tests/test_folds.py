@@ -1,4 +1,4 @@
-"""Validation folds inside the training part (``gesturegen.evaluation.folds``) on a synthetic
+"""Validation folds inside the training part (``gesturegen.data.folds``) on a synthetic
 12 s pair at 60 fps: the pieces are exact slices of the source, the test hold-out is in no
 fold, and ``prepare`` turns each fold into a corpus whose held-out part is the block."""
 
@@ -12,9 +12,9 @@ import soundfile as sf
 from _synthetic_pairs import SR, SRC_FPS, _write_pair
 
 from gesturegen.audio.load import load_audio
+from gesturegen.data.folds import write_folds
 from gesturegen.data.prepare import build_corpus
 from gesturegen.errors import ConfigError, CorpusError
-from gesturegen.evaluation.folds import write_folds
 from gesturegen.motion.bvh import read_bvh
 
 

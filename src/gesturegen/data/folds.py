@@ -30,13 +30,13 @@ import numpy as np
 import soundfile as sf
 
 from ..audio.load import load_audio
-from ..data.motionfiles import read_source_motion
-from ..data.resample import resampled_length
-from ..data.takes import Take, TakeMap, find_takes, read_take_map
 from ..errors import ConfigError, CorpusError
 from ..motion.bvh import write_bvh
 from ..motion.smplx import write_smplx_npz
 from ..motion.types import Motion
+from .motionfiles import read_source_motion
+from .resample import resampled_length
+from .takes import Take, TakeMap, find_takes, read_take_map
 
 PIECES = ("pre", "val", "post")
 
