@@ -21,10 +21,11 @@ FLOORS = (
     ("_atomic", "defaults"),         # atomic writes; where the shipped model lives
     ("_folder",),                    # npz + JSON folders (models, corpora)
     ("motion", "audio"),             # BVH and kinematics; speech and Praat prosody
-    ("data",),                       # corpus preparation: pairs, segments, labels, features
-    ("models",),                     # CRBM, FCRBM, the stack, training
+    ("data",),                       # corpus preparation: pairs, segments, labels, features, folds
+    ("models",),                     # CRBM, FCRBM, the stack, the stack's training loop
     ("generation",),                 # speech -> motion with a trained model, smoothing
-    ("evaluation",),                 # metrics, held-out comparison, model checks and selection
+    ("evaluation",),                 # metrics, held-out comparison, model checks
+    ("training",),                   # the training recipe: restarts, style models, calibration
     ("render",),                     # videos and plots
     ("study", "serve"),              # the ranking study with people; live generation over the network
     ("cli",),                        # the command line

@@ -51,7 +51,7 @@ _LAZY = {
     "ArmSpace": "gesturegen.data.armspace",
     "GestureModel": "gesturegen.models",
     "TrainConfig": "gesturegen.models",
-    "train": "gesturegen.models",
+    "train": "gesturegen.training",
     "generate": "gesturegen.generation",
     "generate_many": "gesturegen.generation",
     "GestureStream": "gesturegen.generation",
@@ -80,7 +80,7 @@ _LAZY = {
     "l1_diversity": "gesturegen.evaluation.beats",
     "field_measures": "gesturegen.evaluation.field",
     "ArmBody": "gesturegen.evaluation.armbody",
-    "train_restarts": "gesturegen.evaluation.restarts",
+    "train_restarts": "gesturegen.training",
     "default_model_path": "gesturegen.defaults",
 }
 

@@ -1,4 +1,8 @@
-"""``gesturegen train CORPUS -o MODEL``: train the HFCRBM on a prepared corpus."""
+"""``gesturegen train CORPUS -o MODEL``: train the HFCRBM on a prepared corpus.
+
+The recipe (training or restarts, style models, calibrations, their reports) is
+:func:`gesturegen.training.train`; this module adds the arguments, the progress lines and the
+writing of the model folder and its checkpoint."""
 
 from __future__ import annotations
 
@@ -33,7 +37,7 @@ def register(sub) -> None:
     p.add_argument("--no-calibrate", action="store_true",
                    help="calibrate neither the spread of each style's poses, nor the pose it settles in during "
                         "long pauses, nor how much it slows in pauses, nor its emphasis strength on the "
-                        "training speech (gesturegen.evaluation.calibration): the model's poses as they come, "
+                        "training speech (gesturegen.training.train): the model's poses as they come, "
                         "every style resting in the corpus's rest pose at the default pace, every emphasis "
                         "strength 1")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in MODEL.ckpt")
@@ -49,7 +53,8 @@ def checkpoint_path(model_path: str | os.PathLike) -> Path:
 
 def run(args) -> int:
     from ..data.corpus import Corpus
-    from ..models import GestureModel, load_config, parse_overrides, train
+    from ..models import load_config, parse_overrides
+    from ..training import train
 
     out = Path(args.output)
     check_output_dir(out)           # fail now, not after training
@@ -59,44 +64,12 @@ def run(args) -> int:
         raise GestureGenError("--resume", "continues one stopped run; use it without --restarts")
     config = load_config(args.config, overrides=parse_overrides(args.settings))
     corpus = Corpus.load(args.corpus)
-    style_models = _style_models(args.style_models, corpus)      # fail now, not after training
-    if not args.no_calibrate:
-        _check_speech(corpus)
     ckpt = checkpoint_path(out)
-    if args.restarts > 1:
-        from ..evaluation.restarts import train_restarts
-
-        model: GestureModel = train_restarts(corpus, config, seeds=range(args.seed, args.seed + args.restarts),
-                                             progress=not args.quiet)
-    else:
-        model = train(corpus, config, seed=args.seed, progress=not args.quiet,
-                      checkpoint_dir=ckpt, resume=args.resume)
-    for sub in style_models:
-        model = model.with_style_model(sub)
-    if not args.no_calibrate:
-        import numpy as np
-
-        from ..evaluation.calibration import calibrate
-
-        model, reports = calibrate(corpus, model)
-        model.training["variance_calibration"] = reports["variance"]
-        model.training["pause_pose_calibration"] = reports["pause_pose"]
-        model.training["pause_pace_calibration"] = reports["pause_pace"]
-        model.training["emphasis_calibration"] = report = reports["emphasis"]
-        spread = ", ".join(f"{st} x{min(got['gain']):.2f}-{max(got['gain']):.2f} (median "
-                           f"{float(np.median(got['gain'])):.2f})" for st, got in reports["variance"]["styles"].items())
-        if spread:
-            print(f"pose spread calibrated on the training speech: {spread}")
-        held = ", ".join(f"{st} with the higher wrist at {got['higher_wrist']:.0f}"
-                         for st, got in reports["pause_pose"]["styles"].items() if "higher_wrist" in got)
-        if held:
-            print(f"pause pose learned from the training speech's long pauses: {held}")
-        paces = ", ".join(f"{st} x{got['chosen']:g}" for st, got in reports["pause_pace"]["styles"].items())
-        if paces:
-            print(f"pause pace calibrated on the training speech: {paces}")
-        chosen = ", ".join(f"{st} x{got['chosen']:g}" for st, got in report["styles"].items())
-        if chosen:
-            print(f"emphasis strength calibrated on the training speech: {chosen}")
+    model = train(corpus, config, seed=args.seed, restarts=args.restarts, style_models=args.style_models,
+                  calibrate=not args.no_calibrate, progress=not args.quiet, checkpoint_dir=ckpt,
+                  resume=args.resume)
+    for line in _calibration_summary(model.training):
+        print(line)
     model.save(out)
     shutil.rmtree(ckpt, ignore_errors=True)
     t = model.training
@@ -108,32 +81,21 @@ def run(args) -> int:
     return 0
 
 
-def _style_models(paths: list[str], corpus) -> list:
-    """The ``--style-model`` folders, loaded and checked against ``corpus`` before training."""
-    from ..models import GestureModel
-    from ..models.model import style_model_problem
+def _calibration_summary(training: dict) -> list[str]:
+    """One line per calibration that chose something, from its report in ``model.training``."""
+    import numpy as np
 
-    out, seen = [], {}
-    for path in paths:
-        sub = GestureModel.load(path)
-        problem = style_model_problem(sub, styles=corpus.styles, fps=corpus.fps, arm_space=corpus.arm_space,
-                                      other="the corpus")
-        if problem:
-            raise GestureGenError(path, problem)
-        style = sub.styles[0]
-        if style in seen:
-            raise GestureGenError(path, f"a second model for the style {style!r} (the first: {seen[style]})")
-        seen[style] = path
-        out.append(sub)
-    return out
+    def styles(key):
+        return training.get(key, {}).get("styles", {}).items()
 
-
-def _check_speech(corpus) -> None:
-    """The calibration generates for the corpus's training speech: its files must still be
-    where ``prepare`` found them (checked before training)."""
-    paired = {seg.recording for seg in corpus.train_segments(paired=True)}
-    for r in corpus.recordings:
-        if r.stem in paired and (r.audio_path is None or not Path(r.audio_path).is_file()):
-            raise GestureGenError(r.audio_path or r.stem, "the corpus's training speech is needed to calibrate "
-                                                          "the pose spread and emphasis strength and is not "
-                                                          "there; put it back, or train with --no-calibrate")
+    parts = (("pose spread calibrated on the training speech",
+              [f"{st} x{min(got['gain']):.2f}-{max(got['gain']):.2f} (median {float(np.median(got['gain'])):.2f})"
+               for st, got in styles("variance_calibration")]),
+             ("pause pose learned from the training speech's long pauses",
+              [f"{st} with the higher wrist at {got['higher_wrist']:.0f}"
+               for st, got in styles("pause_pose_calibration") if "higher_wrist" in got]),
+             ("pause pace calibrated on the training speech",
+              [f"{st} x{got['chosen']:g}" for st, got in styles("pause_pace_calibration")]),
+             ("emphasis strength calibrated on the training speech",
+              [f"{st} x{got['chosen']:g}" for st, got in styles("emphasis_calibration")]))
+    return [f"{what}: {', '.join(items)}" for what, items in parts if items]

@@ -359,7 +359,7 @@ def training_check(corpus, model, *, seed: int = 0, gibbs_steps: int = GIBBS_STE
     speech never has) and compare with the segment's real arm motion on the neutral body (as
     generation places the arms): the ratio of summed-wrist-speed stds and the Hellinger
     distance of the wrist-speed histograms (30 bins to the real motion's 99.5th percentile),
-    over all segments together. :func:`gesturegen.models.restarts.train_restarts` keeps the
+    over all segments together. :func:`gesturegen.training.restarts.train_restarts` keeps the
     training seed with the smallest distance. ``reference``: :func:`training_reference` of the
     corpus, when several models are checked against it.
 

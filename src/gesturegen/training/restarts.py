@@ -3,10 +3,11 @@ its own training speech (``gesturegen train --restarts N``).
 
 With little data (ZEGGS: 27 s of gestures) the training seed moves the results as much as
 any setting: one run freezes into a nearly still pose, another jitters. Such runs show on
-the model's own training speech (:func:`.quality.training_check`), so no held-out data is
-needed to tell them apart. This is model selection, a floor above training: it trains with
-:func:`gesturegen.models.train` and scores with the evaluation's check. What it was
-measured to gain, and where it did not help: ``docs/model-selection.md`` ("Restarts").
+the model's own training speech (:func:`gesturegen.evaluation.quality.training_check`), so
+no held-out data is needed to tell them apart. This is model selection, a floor above both
+training and measuring: it trains with :func:`gesturegen.models.train` and scores with the
+evaluation's check. What it was measured to gain, and where it did not help:
+``docs/model-selection.md`` ("Restarts").
 """
 
 from __future__ import annotations
@@ -18,10 +19,10 @@ import numpy as np
 
 from ..defaults import GIBBS_STEPS
 from ..errors import ConfigError
+from ..evaluation.quality import training_check, training_reference
 from ..models.config import TrainConfig
 from ..models.model import GestureModel
 from ..models.train import train
-from .quality import training_check, training_reference
 
 # Generation seeds the check averages over: a model's training-speech distance can depend on
 # the chain's random numbers as much as on the training seed (docs/model-selection.md).
