@@ -556,9 +556,9 @@ def test_training_check_known_answers(synthetic):
 
 def test_restarts_keep_the_run_most_human_on_the_training_speech(synthetic, monkeypatch):
     from gesturegen.evaluation import quality
+    from gesturegen.models import CRBMConfig, FCRBMConfig, TrainConfig, train
     from gesturegen.training import restarts
     from gesturegen.training.restarts import train_restarts
-    from gesturegen.models import CRBMConfig, FCRBMConfig, TrainConfig, train
 
     cfg = TrainConfig(crbm=CRBMConfig(n_hidden=16, order=2, epochs=4, batch_size=50),
                       fcrbm=FCRBMConfig(n_hidden=16, order=2, factors=8, features=4, epochs=4, batch_size=50,
