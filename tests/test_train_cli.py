@@ -267,3 +267,84 @@ def test_cli_calibrates_each_styles_emphasis_on_the_training_speech(tmp_path, ca
     assert main(["train", str(tmp_path / "corpus"), "-o", str(again), "--quiet", "--no-calibrate"]
                 + _args(*SETS)) == 0
     assert GestureModel.load(again).emphasis_scale == {} and GestureModel.load(again).variance_scaling == {}
+
+
+# ---------------------------------------------------------------------- the recipe
+TIMINGS = {"seconds"}        # the only entries of model.json that differ between two equal runs
+
+
+def _without_timings(value):
+    if isinstance(value, dict):
+        return {k: _without_timings(v) for k, v in value.items() if k not in TIMINGS}
+    if isinstance(value, list):
+        return [_without_timings(v) for v in value]
+    return value
+
+
+def _same_folders(a, b) -> None:
+    """Two model folders hold the same model: every array bit for bit, model.json but for timings."""
+    import json
+
+    with np.load(a / "model.npz") as za, np.load(b / "model.npz") as zb:
+        assert sorted(za.files) == sorted(zb.files)
+        for k in za.files:
+            assert za[k].dtype == zb[k].dtype, k
+            np.testing.assert_array_equal(za[k], zb[k], err_msg=k)
+    ja, jb = (json.loads((p / "model.json").read_text()) for p in (a, b))
+    assert _without_timings(ja) == _without_timings(jb)
+
+
+def test_the_command_and_gg_train_give_the_same_model(tmp_path, capsys):
+    """``gesturegen train`` is gg.train plus arguments, progress and writing: from the same corpus,
+    settings, seed and style model, the same folder (calibrated, a style model attached)."""
+    import gesturegen as gg
+    from gesturegen.training import train as recipe
+
+    assert gg.train is recipe
+    corpus_dir = _pair_corpus(tmp_path)
+    corpus = Corpus.load(corpus_dir)
+    own = train(corpus, tiny_config(crbm__epochs=2, fcrbm__epochs=2), seed=9, progress=False)
+    own_dir = own.save(tmp_path / "own")
+    out = tmp_path / "cli"
+    assert main(["train", str(corpus_dir), "-o", str(out), "--quiet", "--seed", "4", "--style-model", str(own_dir)]
+                + _args(*SETS)) == 0, capsys.readouterr().err
+    printed = capsys.readouterr().out
+    config = load_config(None, overrides=parse_overrides(SETS))
+    model = gg.train(corpus, config, seed=4, style_models=[own], progress=False)
+    model.save(tmp_path / "library")
+    _same_folders(out, tmp_path / "library")
+    t = model.training
+    assert {"variance_calibration", "pause_pose_calibration", "pause_pace_calibration",
+            "emphasis_calibration"} <= set(t) and t["emphasis_calibration"]["seconds"] >= 0
+    assert list(model.style_models) == list(own.styles)
+    (style,) = model.styles
+    assert f"emphasis strength calibrated on the training speech: {style} x" in printed
+
+
+def test_the_recipe_checks_its_inputs_before_training(tmp_path, monkeypatch):
+    """A bad argument, style model or missing training speech is an error before any training."""
+    from gesturegen.errors import CorpusError
+    from gesturegen.training import recipe
+
+    corpus = Corpus.load(_pair_corpus(tmp_path))
+    cfg = tiny_config(crbm__epochs=1, fcrbm__epochs=1)
+    own = train(corpus, cfg, seed=1, progress=False)
+
+    def no_training(*args, **kwargs):
+        raise AssertionError("trained before checking")
+
+    monkeypatch.setattr(recipe, "train_stack", no_training)
+    monkeypatch.setattr(recipe, "train_restarts", no_training)
+    with pytest.raises(ConfigError, match="at least 1"):
+        recipe.train(corpus, cfg, restarts=0)
+    with pytest.raises(ConfigError, match="without restarts"):
+        recipe.train(corpus, cfg, restarts=2, resume=True)
+    with pytest.raises(ConfigError, match=r"style_models\[1\]: a second model for the style 'default'"):
+        recipe.train(corpus, cfg, style_models=[own, own], calibrate=False)
+    with pytest.raises(ConfigError, match="exactly one style"):
+        recipe.train(corpus, cfg, style_models=[own.with_style_model(own)], calibrate=False)
+    with pytest.raises(ModelError):
+        recipe.train(corpus, cfg, style_models=[tmp_path / "no_model"], calibrate=False)
+    (tmp_path / "data" / "take1.wav").unlink()
+    with pytest.raises(CorpusError, match="take1.wav.*calibrate=False"):
+        recipe.train(corpus, cfg)
