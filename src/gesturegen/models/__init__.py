@@ -5,7 +5,9 @@
 * :class:`HFCRBM` (:mod:`.hfcrbm`) — the stack; its generation loop is :mod:`.chains`.
 * :class:`GestureModel` (:mod:`.model`) — the stack plus the corpus facts generation needs;
   ``save``/``load`` as npz + JSON.
-* :func:`train` (:mod:`.train`) and the typed config (:mod:`.config`).
+* :func:`train` (:mod:`.train`), the stack's training loop, and the typed config
+  (:mod:`.config`). The whole recipe, with restarts, style models and calibration, is
+  :func:`gesturegen.training.train` (``gesturegen train``, ``gesturegen.train``).
 """
 
 from __future__ import annotations
