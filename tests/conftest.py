@@ -1,4 +1,8 @@
-"""Shared test fixtures: where the real data lives (tests that need it skip without it)."""
+"""Shared test fixtures: where the real data lives (tests that need it skip without it).
+
+The data folder is :func:`gesturegen.defaults.data_dir` (the environment variable
+``GESTUREGEN_DATA``, with its documented fallback).
+"""
 
 from __future__ import annotations
 
@@ -7,20 +11,28 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gesturegen.defaults import DATA_ENV, data_dir
+
 REPO = Path(__file__).resolve().parents[1]
-SHARED_DATA = REPO.parent / "shared" / "data"
-ZEGGS_BVH = SHARED_DATA / "zeggs" / "067_Speech_2_x_1_0.bvh"
-ZEGGS_WAV = SHARED_DATA / "zeggs" / "067_Speech_2_x_1_0.wav"
-ZEGGS_POSE_BVH = SHARED_DATA / "zeggs" / "zeggs_skeleton_pose.bvh"
-FIXTURE_BVH = SHARED_DATA / "fixtures" / "mocapbank_19joints.bvh"
-BEAT2_WAV = SHARED_DATA / "beat2" / "2_scott_0_1_1.wav"
-BEAT2_NPZ = SHARED_DATA / "beat2" / "2_scott_0_1_1.npz"
+DATA_DIR = data_dir()
+ZEGGS_BVH = DATA_DIR / "zeggs" / "067_Speech_2_x_1_0.bvh"
+ZEGGS_WAV = DATA_DIR / "zeggs" / "067_Speech_2_x_1_0.wav"
+ZEGGS_POSE_BVH = DATA_DIR / "zeggs" / "zeggs_skeleton_pose.bvh"
+FIXTURE_BVH = DATA_DIR / "fixtures" / "mocapbank_19joints.bvh"
+BEAT2_WAV = DATA_DIR / "beat2" / "2_scott_0_1_1.wav"
+BEAT2_NPZ = DATA_DIR / "beat2" / "2_scott_0_1_1.npz"
 
 
 def _need(path: Path) -> Path:
     if not path.exists():
-        pytest.skip(f"real data not available: {path} (needs ../shared/data beside the repository)")
+        pytest.skip(f"real data not available: {path} (set {DATA_ENV} to the data folder)")
     return path
+
+
+def _need_all(*paths: Path) -> None:
+    """Skip the test unless every one of these data files or folders exists."""
+    for path in paths:
+        _need(path)
 
 
 @pytest.fixture

@@ -1,6 +1,7 @@
 """Calibrating a style's emphasis strength on training speech: on the ZEGGS Speech take the
 shipped model's motion is calmer than the person's, so the calibration makes its strokes
-stronger and brings the speed spread nearer the person's. Skips without ../shared/data."""
+stronger and brings the speed spread nearer the person's. Skips without the data
+folder (``gesturegen.defaults.data_dir``)."""
 
 from __future__ import annotations
 

@@ -295,13 +295,13 @@ def test_tiny_trained_model_end_to_end(synthetic, tmp_path):
 def test_default_model_end_to_end(tmp_path, zeggs_bvh):
     """The shipped model on the real ZEGGS hold-outs: the last 20 s of 067 (Speech) and of 001
     (Neutral), in the corpus it was trained from (15 fps, whole takes)."""
-    from conftest import SHARED_DATA
+    from conftest import DATA_DIR
 
     from gesturegen.data.prepare import prepare
     from gesturegen.defaults import default_model_path
     from gesturegen.models import GestureModel
 
-    more, motion_only = SHARED_DATA / "zeggs-more", SHARED_DATA / "zeggs-motion"
+    more, motion_only = DATA_DIR / "zeggs-more", DATA_DIR / "zeggs-motion"
     if not (more.is_dir() and motion_only.is_dir()):
         pytest.skip("real data not available: zeggs-more and zeggs-motion beside zeggs")
     with pytest.warns(Warning, match="no audio file"):        # the pose-only BVH beside the pair

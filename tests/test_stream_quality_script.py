@@ -1,5 +1,6 @@
 """scripts/stream_quality.py still runs on the ZEGGS pair (one seed): the live table and the
-offline one, each with its means. Skips without ../shared/data."""
+offline one, each with its means. Skips without the data folder
+(``gesturegen.defaults.data_dir``)."""
 
 from __future__ import annotations
 

@@ -1,24 +1,19 @@
-"""The real ZEGGS takes (``../shared/data``; skipped without it): a corpus of the takes the
-shipped model was trained on reproduces that model's arrays, and the larger corpus (two
-styles, a mirror, motion-only takes) splits as docs/design says."""
+"""The real ZEGGS takes (in the data folder, ``gesturegen.defaults.data_dir``; skipped
+without it): a corpus of the takes the shipped model was trained on reproduces that model's
+arrays, and the larger corpus (two styles, a mirror, motion-only takes) splits as
+docs/design says."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 from _synthetic_pairs import quiet_build
-from conftest import SHARED_DATA
+from conftest import DATA_DIR, _need_all
 
 from gesturegen.defaults import default_model_path
 from gesturegen.models import GestureModel
 
-ZEGGS, MORE, MOTION = (SHARED_DATA / n for n in ("zeggs", "zeggs-more", "zeggs-motion"))
-
-
-def _need(*paths):
-    for p in paths:
-        if not p.is_dir():
-            pytest.skip(f"real data not available: {p} (needs ../shared/data beside the repository)")
+ZEGGS, MORE, MOTION = (DATA_DIR / n for n in ("zeggs", "zeggs-more", "zeggs-motion"))
 
 
 def test_the_shipped_models_takes_reproduce_its_arrays():
@@ -27,7 +22,7 @@ def test_the_shipped_models_takes_reproduce_its_arrays():
     20 s of every take with speech held out; preparing them again gives its arrays. The
     z-score mean and std may differ in the last bits: numpy's reduction over the same numbers
     rounds differently on another machine."""
-    _need(ZEGGS, MORE, MOTION)
+    _need_all(ZEGGS, MORE, MOTION)
     corpus = quiet_build([ZEGGS, MORE], motion_only=[MOTION], holdout_s=20.0, segments="whole", fps=15.0)
     model = GestureModel.load(default_model_path())
     assert corpus.fps == model.fps == 15.0 and model.output_fps == 30.0
@@ -55,7 +50,7 @@ def test_the_shipped_models_takes_reproduce_its_arrays():
 
 
 def test_the_larger_zeggs_corpus_splits_takes_styles_and_mirrors():
-    _need(ZEGGS, MORE, MOTION)
+    _need_all(ZEGGS, MORE, MOTION)
     corpus = quiet_build([ZEGGS, MORE], motion_only=[MOTION], holdout_s=20.0, segments="whole")
     recs = {r.stem: r for r in corpus.recordings}
     assert sorted(recs) == ["001_Neutral_0_mirror_x_1_0", "001_Neutral_0_x_1_0", "002_Neutral_1_mirror_x_1_0",
