@@ -1,6 +1,6 @@
 """Measure training settings on validation folds inside the training part (never the test hold-out).
 
-    .venv/bin/python scripts/cross_validate.py [--data ../shared/data/zeggs [MORE ...]] [--motion-only DIR ...]
+    .venv/bin/python scripts/cross_validate.py [--data DIR [MORE ...]] [--motion-only DIR ...]
         [--takes MAP.toml] [--whole-takes] [--folds 4] [--fold-s 10]
         [--holdout-s 20] [--representation expmap|euler] [--threshold-cm X] [--train-seeds 0 1]
         [--gen-seeds 3] [--config CFG.toml] [--set KEY=VALUE ...] [--fps 30] [--style-model STYLE ...]
@@ -467,12 +467,14 @@ def _write_json(args, cfg, calibrate_kw: dict, rows: list[dict]) -> None:
 
 def main(argv=None) -> int:
     from gesturegen.data.representation import DEFAULT_REPRESENTATION, REPRESENTATIONS
+    from gesturegen.defaults import data_dir
     from gesturegen.evaluation.folds import write_folds
     from gesturegen.models import load_config, parse_overrides
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", type=Path, nargs="+", default=[REPO.parent / "shared" / "data" / "zeggs"],
-                    help="folders (or BVH files) of takes with speech")
+    ap.add_argument("--data", type=Path, nargs="+", default=[data_dir() / "zeggs"],
+                    help="folders (or BVH files) of takes with speech (default: zeggs in the data folder, "
+                         "$GESTUREGEN_DATA)")
     ap.add_argument("--motion-only", type=Path, action="append", default=[], metavar="DIR",
                     help="a folder or BVH file of motion without speech (repeatable): in every fold whole")
     ap.add_argument("--takes", type=Path, default=None, metavar="MAP.toml", help="take map (styles, mirrors)")

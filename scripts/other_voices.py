@@ -1,6 +1,6 @@
 """Measure a model on voices it did not learn from, on its held-out takes, and in silence.
 
-    .venv/bin/python scripts/other_voices.py [--model MODEL_DIR] [--data ../shared/data]
+    .venv/bin/python scripts/other_voices.py [--model MODEL_DIR] [--data DATA_DIR]
                                              [--seeds 0 1 2 3 4] [-o report.md]
 
 Every figure at the model frame rate, five generation seeds, the default generation (the
@@ -137,13 +137,15 @@ def main(argv=None) -> int:
     import gesturegen as gg
     from gesturegen.audio.load import load_audio
     from gesturegen.data.resample import resample_motion
+    from gesturegen.defaults import data_dir
     from gesturegen.evaluation.behaviour import PAUSE_DB
     from gesturegen.evaluation.speech_only import pause_frames
     from gesturegen.motion.bvh import read_bvh
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", type=Path, default=None, help="model folder (default: the shipped model)")
-    ap.add_argument("--data", type=Path, default=REPO.parent / "shared" / "data")
+    ap.add_argument("--data", type=Path, default=data_dir(),
+                    help="the data folder (default: $GESTUREGEN_DATA, now %(default)s)")
     ap.add_argument("--seeds", type=int, nargs="+", default=list(SEEDS))
     ap.add_argument("-o", "--output", type=Path, default=None, help="also write the report here")
     args = ap.parse_args(argv)

@@ -1,6 +1,6 @@
 """Measure live generation (GestureStream) on the held-out ZEGGS speech beside offline generation.
 
-    .venv/bin/python scripts/stream_quality.py [--data ../shared/data/zeggs] [--model DIR] [--seeds 10]
+    .venv/bin/python scripts/stream_quality.py [--data DIR] [--model DIR] [--seeds 10]
                                                [--piece-ms 100]
 
 ``prepare`` holds out the last 20 s of the recording (the project's split, as
@@ -57,12 +57,13 @@ def _means(q: dict) -> str:
 
 def main(argv=None) -> int:
     from gesturegen.data.prepare import prepare
-    from gesturegen.defaults import default_model_path
+    from gesturegen.defaults import data_dir, default_model_path
     from gesturegen.evaluation.quality import format_quality, holdout_quality
     from gesturegen.models import GestureModel
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", type=Path, default=REPO.parent / "shared" / "data" / "zeggs")
+    ap.add_argument("--data", type=Path, default=data_dir() / "zeggs",
+                    help="the ZEGGS takes (default: zeggs in the data folder, $GESTUREGEN_DATA: %(default)s)")
     ap.add_argument("--model", type=Path, default=None, help="model folder (default: the shipped model)")
     ap.add_argument("--seeds", type=int, default=10, help="generation seeds 0 .. N-1 (default 10)")
     ap.add_argument("--piece-ms", type=float, default=100.0, help="length of each push (default 100 ms)")

@@ -7,10 +7,11 @@
                                                     [--restarts N] [--no-calibrate] [--style-model STYLE ...]
                                                     [--measure-only] [--fgd-encoder-only]
 
-With no options it makes the shipped model: ``prepare`` of ``../shared/data/zeggs`` and
-``zeggs-more`` (067 in the Speech style; 001 and its mirror, Neutral) with the motion-only
-``zeggs-motion`` takes (002, its mirror, 004's mirror: the bottom layer and the statistics
-only), every frame of every take (whole takes) at 15 fps, the last 20 s of every take with
+With no options it makes the shipped model: ``prepare`` of ``zeggs`` and ``zeggs-more`` in the
+data folder (``$GESTUREGEN_DATA``, :func:`gesturegen.defaults.data_dir`): 067 in the Speech
+style; 001 and its mirror, Neutral; with the motion-only ``zeggs-motion`` takes (002, its
+mirror, 004's mirror: the bottom layer and the statistics only), every frame
+of every take (whole takes) at 15 fps, the last 20 s of every take with
 speech held out (a mirror's frames at the same times as well: never used for training,
 normalisation, thresholds, the rest pose or correlation samples); ``train`` with the
 package's default settings (or ``--config`` / ``--set``); then the held-out quality table
@@ -64,7 +65,6 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 HOLDOUT_S = 20.0   # DATA.md: the last 20.0 s are held out
 QUALITY_SEEDS = (0, 1, 2, 3, 4)   # the held-out bars are over five generation seeds (docs/model-selection.md)
-DATA = REPO.parent / "shared" / "data"
 # one run: the restarts check (gesturegen.evaluation.restarts) was validated for the self-fed
 # top layer only (docs/model-selection.md)
 RESTARTS = 1
@@ -72,6 +72,7 @@ RESTARTS = 1
 
 def main(argv=None) -> int:
     from gesturegen.data.prepare import prepare, summary_table
+    from gesturegen.defaults import data_dir
     from gesturegen.evaluation.calibration import (
         calibrate,
         format_calibration,
@@ -83,11 +84,14 @@ def main(argv=None) -> int:
     from gesturegen.evaluation.restarts import train_restarts
     from gesturegen.models import load_config, train
 
+    data = data_dir()
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", type=Path, nargs="+", default=[DATA / "zeggs", DATA / "zeggs-more"],
-                    help="folders (or BVH files) of takes with speech (default: zeggs, zeggs-more)")
+    ap.add_argument("--data", type=Path, nargs="+", default=[data / "zeggs", data / "zeggs-more"],
+                    help=f"folders (or BVH files) of takes with speech (default: zeggs, zeggs-more in {data}, "
+                         f"the data folder: $GESTUREGEN_DATA)")
     ap.add_argument("--motion-only", type=Path, action="append", default=None, metavar="DIR",
-                    help="a folder or BVH file of motion without speech (repeatable; default zeggs-motion)")
+                    help="a folder or BVH file of motion without speech (repeatable; default zeggs-motion "
+                         "in the data folder)")
     ap.add_argument("--takes", type=Path, default=None, metavar="MAP.toml", help="take map (styles, mirrors)")
     ap.add_argument("--gesture-segments", action="store_true",
                     help="train on gesture segments only (the paper), not on every frame")
@@ -111,7 +115,7 @@ def main(argv=None) -> int:
                     help="train only the FGD encoder on the corpus's training motion, into --out/fgd_encoder")
     args = ap.parse_args(argv)
     if args.motion_only is None:
-        args.motion_only = [DATA / "zeggs-motion"]
+        args.motion_only = [data / "zeggs-motion"]
 
     from gesturegen.models import parse_overrides
 
