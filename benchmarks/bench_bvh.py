@@ -24,10 +24,11 @@ import time
 from pathlib import Path
 
 from gesturegen._atomic import atomic_open
+from gesturegen.defaults import data_dir
 from gesturegen.motion.bvh import read_bvh, write_bvh
 from gesturegen.motion.kinematics import joint_positions
 
-DEFAULT_BVH = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "zeggs" / "067_Speech_2_x_1_0.bvh"
+DEFAULT_BVH = data_dir() / "zeggs" / "067_Speech_2_x_1_0.bvh"
 TARGETS = {"read_speedup_vs_bvhio": 10.0, "world_positions_s": 0.100, "write_s": 0.5}
 
 
@@ -57,7 +58,7 @@ def run_benchmark(path: str | os.PathLike | None = None, *, repeats: int = 7,
 
     Parameters
     ----------
-    path : path of the BVH to use (default: the ZEGGS clip in ../shared/data)
+    path : path of the BVH to use (default: the ZEGGS clip in the data folder, ``$GESTUREGEN_DATA``)
     repeats : repetitions of each gesturegen measurement
     peer_repeats : repetitions of the (slow) bvhio read
 

@@ -13,7 +13,7 @@ Times, best of ``repeats``:
   prosody of the held-out audio, report not written) on the prepared ZEGGS corpus;
 * ``evaluate_model_s``: the same with the shipped default model, when it exists.
 
-Real ZEGGS data from ../shared/data/zeggs (or ``--data DIR``); without it the FK and
+Real ZEGGS data from ``zeggs`` in the data folder, ``$GESTUREGEN_DATA`` (or ``--data DIR``); without it the FK and
 evaluate timings are skipped and the metric timings use a synthetic random-walk motion.
 
     .venv/bin/python benchmarks/bench_evaluate.py [--data DIR] [--repeats 3] [--json OUT.json]
@@ -31,11 +31,12 @@ from pathlib import Path
 
 import numpy as np
 
+from gesturegen import defaults
 from gesturegen._atomic import atomic_open
 from gesturegen.evaluation import metrics as M
 from gesturegen.evaluation import stats as S
 
-ZEGGS_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "zeggs"
+ZEGGS_DIR = defaults.data_dir() / "zeggs"
 FPS = 30.0
 HOLDOUT_S = 20.0
 
@@ -127,7 +128,7 @@ def run(*, data_dir: str | Path | None = None, repeats: int = 3, n_clips: int = 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", default=None, help="data folder (default ../shared/data/zeggs)")
+    parser.add_argument("--data", default=None, help=f"data folder (default {ZEGGS_DIR})")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--clips", type=int, default=40)
     parser.add_argument("--json", metavar="OUT.json", default=None, help="also write the result")

@@ -19,7 +19,8 @@ and batched generation of several utterances (the README's speed figures).
    what they do to the motion.
 
 Model: ``--model DIR``, else the shipped default model, else the result says ``skipped``.
-Speech: ``--wav``, else the first 60 s of ../shared/data/zeggs/067_Speech_2_x_1_0.wav, else
+Speech: ``--wav``, else the first 60 s of ``zeggs/067_Speech_2_x_1_0.wav`` in the data folder
+(``$GESTUREGEN_DATA``), else
 the repository's examples/hello.wav looped to 60 s.
 
     .venv/bin/python benchmarks/bench_generate.py [--model DIR] [--wav SPEECH.wav] [--reps 3] [--json OUT.json]
@@ -47,6 +48,7 @@ from gesturegen._atomic import atomic_open  # noqa: E402
 from gesturegen.audio.load import load_audio  # noqa: E402
 from gesturegen.audio.prosody import ProsodyConfig, extract_prosody  # noqa: E402
 from gesturegen.defaults import GIBBS_STEPS as DEFAULT_GIBBS_STEPS  # noqa: E402
+from gesturegen.defaults import data_dir  # noqa: E402
 from gesturegen.generation import (  # noqa: E402
     generate,
     generate_many,
@@ -61,7 +63,7 @@ from gesturegen.motion.bvh import write_bvh  # noqa: E402
 from gesturegen.motion.types import Motion  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
-ZEGGS_WAV = REPO.parent / "shared" / "data" / "zeggs" / "067_Speech_2_x_1_0.wav"
+ZEGGS_WAV = data_dir() / "zeggs" / "067_Speech_2_x_1_0.wav"
 HELLO_WAV = REPO / "examples" / "hello.wav"
 SECONDS = 60.0
 GIBBS_STEPS = DEFAULT_GIBBS_STEPS

@@ -23,9 +23,8 @@ from gesturegen.motion.bvh import read_bvh, write_bvh
 from gesturegen.motion.gltf import animation_samples, encode_document, skeleton_document, write_gltf
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_bvh import machine_info, package_version, report, time_calls, timing_lines  # noqa: E402
+from bench_bvh import DEFAULT_BVH, machine_info, package_version, report, time_calls, timing_lines  # noqa: E402
 
-DEFAULT_BVH = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "zeggs" / "067_Speech_2_x_1_0.bvh"
 SECONDS = 60.0
 TARGETS = {"write_glb_s": 0.100}
 

@@ -5,7 +5,7 @@ Praat prosody, forward kinematics, thresholds, labels, writing the npz + JSON co
 a temporary folder), best of ``repeats``, with the ZEGGS hold-out of the last 20 s. Also
 reports what the corpus holds: the threshold chosen, frames and seconds kept, arm channels.
 
-Needs ../shared/data/zeggs beside the repository (or ``--data DIR``); without it the result
+Needs ``zeggs`` in the data folder, ``$GESTUREGEN_DATA`` (or ``--data DIR``); without it the result
 says ``skipped``.
 
     .venv/bin/python benchmarks/bench_prepare.py [--data DIR] [--holdout-s 20] [--json OUT.json]
@@ -21,10 +21,11 @@ import time
 import warnings
 from pathlib import Path
 
+from gesturegen import defaults
 from gesturegen._atomic import atomic_open
 from gesturegen.data.prepare import PrepareWarning, prepare
 
-ZEGGS_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "zeggs"
+ZEGGS_DIR = defaults.data_dir() / "zeggs"
 LIMIT_S = 10.0
 
 
@@ -79,7 +80,7 @@ def run(*, data_dir: str | Path | None = None, holdout_s: float = 20.0, fps: flo
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", default=None, help="data folder (default ../shared/data/zeggs)")
+    parser.add_argument("--data", default=None, help=f"data folder (default {ZEGGS_DIR})")
     parser.add_argument("--holdout-s", type=float, default=20.0)
     parser.add_argument("--fps", type=float, default=30.0)
     parser.add_argument("--repeats", type=int, default=3)

@@ -6,7 +6,7 @@ analyses, then one ``pitch.get_value_at_time(t)`` and one ``intensity.get_value(
 frame time in a Python loop. Both are timed in the same run (best of ``repeats``) and
 reported as a ratio; the two results are also compared, so the speed-up is for equal output.
 
-Uses the first 60 s of the ZEGGS recording (../shared/data beside the repository) when it
+Uses the first 60 s of the ZEGGS recording (in the data folder, ``$GESTUREGEN_DATA``) when it
 is there, otherwise a seeded synthetic voiced signal.
 
     .venv/bin/python benchmarks/bench_prosody.py [--wav SPEECH.wav] [--json OUT.json]
@@ -26,9 +26,9 @@ import parselmouth
 from gesturegen._atomic import atomic_open
 from gesturegen.audio.load import load_audio
 from gesturegen.audio.prosody import ProsodyConfig, extract_prosody, sample_track
+from gesturegen.defaults import data_dir
 
-ZEGGS_WAV = (Path(__file__).resolve().parents[1].parent / "shared" / "data" / "zeggs"
-             / "067_Speech_2_x_1_0.wav")
+ZEGGS_WAV = data_dir() / "zeggs" / "067_Speech_2_x_1_0.wav"
 LIMIT_S = 0.5
 
 

@@ -9,7 +9,7 @@
 2. ``render_video`` of 10 s, three panels of 360x480, with the speech (numpy drawing +
    libx264/AAC through the bundled ffmpeg), to a temporary folder.
 
-Without ../shared/data a seeded synthetic skeleton and motion stand in (and the video has a
+Without the data folder (``$GESTUREGEN_DATA``) a seeded synthetic skeleton and motion stand in (and the video has a
 synthetic tone).
 
     .venv/bin/python benchmarks/bench_smoothing.py [--bvh MOTION.bvh] [--json OUT.json]
@@ -27,11 +27,12 @@ from pathlib import Path
 import numpy as np
 
 from gesturegen._atomic import atomic_open
+from gesturegen.defaults import data_dir
 from gesturegen.generation.smoothing import smooth_motion, wrist_acceleration, wrist_position_fn
 from gesturegen.motion.types import Motion, Skeleton
 from gesturegen.render.video import render_video
 
-ZEGGS = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "zeggs"
+ZEGGS = data_dir() / "zeggs"
 ZEGGS_BVH = ZEGGS / "067_Speech_2_x_1_0.bvh"
 ZEGGS_WAV = ZEGGS / "067_Speech_2_x_1_0.wav"
 ARM_JOINTS = ("RightShoulder", "RightArm", "RightForeArm", "RightHand",

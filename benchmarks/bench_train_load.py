@@ -14,7 +14,7 @@ like with like on whatever else the machine is doing. The load average is record
 them.
 
 Corpus: ``--corpus DIR`` (from ``gesturegen prepare``), else ZEGGS is prepared into a
-temporary folder (``../shared/data/zeggs``, 20 s held out), else the result says ``skipped``.
+temporary folder (``zeggs`` in the data folder, ``$GESTUREGEN_DATA``; 20 s held out), else the result says ``skipped``.
 
     .venv/bin/python benchmarks/bench_train_load.py [--corpus DIR] [--epochs 60] [--json OUT.json]
 """
@@ -35,10 +35,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_generate import emit  # noqa: E402
 
 from gesturegen.data.corpus import Corpus  # noqa: E402
+from gesturegen.defaults import data_dir  # noqa: E402
 from gesturegen.models import TrainConfig, train  # noqa: E402
 from gesturegen.models import threads as model_threads  # noqa: E402
 
-ZEGGS_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "zeggs"
+ZEGGS_DIR = data_dir() / "zeggs"
 EPOCHS = 60
 GOAL_RATIO = 2.0        # beside one competitor, at most twice the time alone
 # the competitor: one core kept busy by a pure-Python loop (no BLAS of its own)

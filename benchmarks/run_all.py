@@ -28,7 +28,7 @@ Steps (each module's importable function; peers timed in the same run):
 
 Modules that report the best of their repetitions are called ``--reps`` times with one
 repetition each, so every row has a median and a spread (min..max over the calls). Steps
-whose data (../shared/data) is missing are skipped with a note. The machine (CPU model,
+whose data (the data folder, ``$GESTUREGEN_DATA``) is missing are skipped with a note. The machine (CPU model,
 cores, load average, library versions, BLAS) goes into results.json with every raw result.
 
     .venv/bin/python benchmarks/run_all.py --out out/bench [--quick] [--long] [--reps 3] [--model DIR]
@@ -70,8 +70,9 @@ import bench_stream  # noqa: E402
 import bench_train_load  # noqa: E402
 
 from gesturegen._atomic import atomic_open  # noqa: E402
+from gesturegen.defaults import data_dir  # noqa: E402
 
-ZEGGS_DIR = HERE.parent.parent / "shared" / "data" / "zeggs"
+ZEGGS_DIR = data_dir() / "zeggs"
 ZEGGS_BVH = ZEGGS_DIR / "067_Speech_2_x_1_0.bvh"
 
 
