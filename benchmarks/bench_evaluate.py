@@ -13,8 +13,9 @@ Times, best of ``repeats``:
   prosody of the held-out audio, report not written) on the prepared ZEGGS corpus;
 * ``evaluate_model_s``: the same with the shipped default model, when it exists.
 
-Real ZEGGS data from ``zeggs`` in the data folder, ``$GESTUREGEN_DATA`` (or ``--data DIR``); without it the FK and
-evaluate timings are skipped and the metric timings use a synthetic random-walk motion.
+Real ZEGGS data from ``zeggs`` in the data folder, ``$GESTUREGEN_DATA`` (or ``--data DIR``);
+without it the FK and evaluate timings are skipped and the metric timings use a synthetic
+random-walk motion.
 
     .venv/bin/python benchmarks/bench_evaluate.py [--data DIR] [--repeats 3] [--json OUT.json]
 """

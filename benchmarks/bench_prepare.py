@@ -5,8 +5,8 @@ Praat prosody, forward kinematics, thresholds, labels, writing the npz + JSON co
 a temporary folder), best of ``repeats``, with the ZEGGS hold-out of the last 20 s. Also
 reports what the corpus holds: the threshold chosen, frames and seconds kept, arm channels.
 
-Needs ``zeggs`` in the data folder, ``$GESTUREGEN_DATA`` (or ``--data DIR``); without it the result
-says ``skipped``.
+Needs ``zeggs`` in the data folder, ``$GESTUREGEN_DATA`` (or ``--data DIR``); without it the
+result says ``skipped``.
 
     .venv/bin/python benchmarks/bench_prepare.py [--data DIR] [--holdout-s 20] [--json OUT.json]
 """

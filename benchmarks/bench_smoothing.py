@@ -9,8 +9,8 @@
 2. ``render_video`` of 10 s, three panels of 360x480, with the speech (numpy drawing +
    libx264/AAC through the bundled ffmpeg), to a temporary folder.
 
-Without the data folder (``$GESTUREGEN_DATA``) a seeded synthetic skeleton and motion stand in (and the video has a
-synthetic tone).
+Without the data folder (``$GESTUREGEN_DATA``) a seeded synthetic skeleton and motion stand
+in (and the video has a synthetic tone).
 
     .venv/bin/python benchmarks/bench_smoothing.py [--bvh MOTION.bvh] [--json OUT.json]
 """

@@ -14,7 +14,8 @@ like with like on whatever else the machine is doing. The load average is record
 them.
 
 Corpus: ``--corpus DIR`` (from ``gesturegen prepare``), else ZEGGS is prepared into a
-temporary folder (``zeggs`` in the data folder, ``$GESTUREGEN_DATA``; 20 s held out), else the result says ``skipped``.
+temporary folder (``zeggs`` in the data folder, ``$GESTUREGEN_DATA``; 20 s held out), else
+the result says ``skipped``.
 
     .venv/bin/python benchmarks/bench_train_load.py [--corpus DIR] [--epochs 60] [--json OUT.json]
 """

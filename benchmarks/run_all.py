@@ -28,8 +28,9 @@ Steps (each module's importable function; peers timed in the same run):
 
 Modules that report the best of their repetitions are called ``--reps`` times with one
 repetition each, so every row has a median and a spread (min..max over the calls). Steps
-whose data (the data folder, ``$GESTUREGEN_DATA``) is missing are skipped with a note. The machine (CPU model,
-cores, load average, library versions, BLAS) goes into results.json with every raw result.
+whose data (the data folder, ``$GESTUREGEN_DATA``) is missing are skipped with a note. The
+machine (CPU model, cores, load average, library versions, BLAS) goes into results.json with
+every raw result.
 
     .venv/bin/python benchmarks/run_all.py --out out/bench [--quick] [--long] [--reps 3] [--model DIR]
 """
