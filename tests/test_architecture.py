@@ -13,6 +13,8 @@ import ast
 import tomllib
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "src" / "gesturegen"
 
@@ -232,3 +234,172 @@ def test_the_shipped_files_hold_no_path_of_the_machine_they_were_made_on():
     for path in files:
         walk(json.loads(path.read_text()), str(path.relative_to(ROOT)))
     assert found == []
+
+
+_MACHINE_ROOTS = ("home", "Users", "Volumes", "work", "root", "mnt", "media", "opt", "srv", "scratch",
+                  "data", "shared", "tmp", "var", "private", "nfs", "net")
+_LOCK_FILES = {"package-lock.json"}  # npm's lock file: resolved registry URLs only
+_DATA_ENV = "GESTUREGEN_DATA"
+_DATA_SETTING = "src/gesturegen/defaults.py"
+
+
+def _patterns():
+    import re
+
+    roots = "|".join(_MACHINE_ROOTS)
+    absolute = re.compile(rf"(?<![\w./~%-])(?:/(?:{roots})(?![\w.-])|~[\w-]*/(?!\.)|\b[A-Za-z]:\\)")
+    climb = re.compile(r"(?<![\w./%-])(?:\.\./)+[\w.-]+/")
+    js_import = re.compile(r"""\b(?:from|import)\s*\(?\s*\\?["']$""")
+    from_file = (r"Path\(__file__\)(?:\.resolve\(\)|\.absolute\(\))?"
+                 r"((?:\.parent\b|\.parents\[\d+\])(?:\.parent\b)*)")
+    return re, absolute, climb, js_import, from_file
+
+
+def _tracked_text_files():
+    """(path relative to the root, text) of every tracked file that is text (not binary, not
+    a lock file); skips when this is not a git checkout (an unpacked sdist)."""
+    import subprocess
+
+    import pytest
+
+    try:
+        listed = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        pytest.skip("not a git checkout: the tracked files are unknown")
+    for name in sorted(n for n in listed.decode().split("\0") if n):
+        path = ROOT / name
+        if Path(name).name in _LOCK_FILES or not path.is_file():
+            continue
+        data = path.read_bytes()
+        if b"\0" in data[:8192]:
+            continue
+        try:
+            yield name, data.decode("utf-8")
+        except UnicodeDecodeError:
+            continue
+
+
+def _function_lines(name: str, function: str) -> set[int]:
+    """The lines of a top-level function in a tracked Python file, its decorators included."""
+    tree = ast.parse((ROOT / name).read_text(encoding="utf-8"))
+    (fn,) = [n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == function]
+    return set(range(min([fn.lineno] + [d.lineno for d in fn.decorator_list]), fn.end_lineno + 1))
+
+
+def _data_setting_lines() -> set[int]:
+    """The lines of gesturegen.defaults.data_dir, the one place that names the data's fallback."""
+    return _function_lines(_DATA_SETTING, "data_dir")
+
+
+def _exempt_lines(name: str) -> set[int]:
+    """The data setting, and the table of this rule's own examples (below)."""
+    if name == _DATA_SETTING:
+        return _data_setting_lines()
+    if name == "tests/test_architecture.py":
+        return _function_lines(name, "test_the_path_rule_finds_places_outside_and_passes_the_rest")
+    return set()
+
+
+def _steps(chain: str) -> int:
+    """Parent steps of a chain of ``.parent`` and ``.parents[N]``."""
+    import re
+
+    return sum(int(n) + 1 if n else 1 for n in re.findall(r"\.parents?(?:\[(\d+)\])?", chain))
+
+
+def _places_outside(name: str, text: str) -> list[str]:
+    """``file:line: what`` for each place outside the repository that this file names."""
+    re, absolute, climb, js_import, from_file = _patterns()
+    skip = _exempt_lines(name)
+    to_root = len(Path(name).parts)                # parent steps from the file up to the root
+    named = {}                                     # NAME = Path(__file__)...: its parent steps
+    if name.endswith(".py"):
+        named = {m.group(1): _steps(m.group(2)) for m in re.finditer(rf"^\s*(\w+)\s*=\s*{from_file}", text, re.M)}
+    found = []
+    for number, line in enumerate(text.splitlines(), 1):
+        if number in skip or (name.endswith(".md") and _DATA_ENV in line):
+            continue
+        hits = [m.group(0) for m in absolute.finditer(line)]
+        hits += [m.group(0) for m in climb.finditer(line) if not js_import.search(line[:m.start()])]
+        if name.endswith(".py"):
+            hits += [m.group(0) for m in re.finditer(from_file, line) if _steps(m.group(1)) > to_root]
+            for var, steps in named.items():
+                hits += [m.group(0) for m in re.finditer(rf"\b{var}((?:\.parent\b)+)", line)
+                         if steps + _steps(m.group(1)) > to_root]
+        found += [f"{name}:{number}: {hit}" for hit in hits]
+    return found
+
+
+def _is_doc(name: str) -> bool:
+    return name.endswith(".md")
+
+
+def test_no_tracked_file_names_a_place_outside_the_repository():
+    """No line of the code, tests, scripts, benchmarks, CI or packaging names a path outside
+    the checkout: a user's clone has none of those places. The rule, line by line, in every
+    tracked text file (binary files and npm's lock file are skipped):
+
+    * an absolute path into a machine's own folders fails: one that starts, at a word
+      boundary, with a slash and one of ``_MACHINE_ROOTS`` (home folders, the mount, scratch
+      and temporary places), a Windows drive, or a tilde home folder followed by anything but
+      a dot-folder (the per-user cache and config folders are the same on every machine).
+      The operating system's own interfaces (proc, dev, sys, etc, the programs under usr and
+      bin) mean the same on every Linux machine and pass, and so do URLs and the servers'
+      routes, which start with none of those roots;
+    * a relative path that climbs out fails: two dots and a slash at the start of a path,
+      then a folder name and another slash. Two dots and a bare name are a name, not a place
+      (the server tests send such names as hostile input); two dots inside a path are a URL
+      the servers must refuse; a JavaScript import's path is relative to its own file;
+    * in Python, a pathlib path built from ``__file__`` (directly, or through a name assigned from it
+      in the same file) that takes more parent steps than the file is deep.
+
+    The one exception is the data setting, ``gesturegen.defaults.data_dir`` (its code and
+    docstring), which names the fallback; in Markdown, a line that names its environment
+    variable documents it (the documents have a test of their own, below). The table of the
+    rule's own examples, below, is not read as paths.
+    """
+    found = [hit for name, text in _tracked_text_files() if not _is_doc(name) for hit in _places_outside(name, text)]
+    assert found == []
+
+
+def test_no_document_names_a_place_outside_the_repository():
+    """The same rule for the Markdown documents (README.md, docs/, examples/), apart so that a
+    change to the documents shows here: they say where data goes by naming the setting."""
+    found = [hit for name, text in _tracked_text_files() if _is_doc(name) for hit in _places_outside(name, text)]
+    assert found == []
+
+
+def test_the_data_setting_is_read_in_one_place():
+    """Only gesturegen.defaults.data_dir reads the data setting from the environment."""
+    re = _patterns()[0]
+    reads = re.compile(r"""(?:getenv|environ\.get|environ\[)\s*\(?\s*(?:["']GESTUREGEN_DATA["']|DATA_ENV\b)""")
+    found = [(name, number) for name, text in _tracked_text_files() if name.endswith(".py")
+             for number, line in enumerate(text.splitlines(), 1) if reads.search(line)]
+    assert len(found) == 1 and found[0][0] == _DATA_SETTING and found[0][1] in _data_setting_lines(), found
+
+
+@pytest.mark.parametrize(("name", "line", "hit"), [
+    ("tests/t.py", 'p = "/home/me/data/x.bvh"', "/home"),
+    ("tests/t.py", 'p = "/work/shared/data"', "/work"),
+    ("tests/t.py", "out = '/tmp/x.bvh'", "/tmp"),
+    ("tests/t.py", 'p = "~/takes/x.bvh"', "~/"),
+    ("tests/t.py", r'p = r"C:\Users\me"', "C:\\"),
+    ("scripts/s.py", "default ../shared/data/zeggs", "../shared/"),
+    ("README.md", "put the takes in ../data/zeggs", "../data/"),
+    ("tests/t.py", 'DATA = Path(__file__).resolve().parents[1].parent / "shared"',
+     "Path(__file__).resolve().parents[1].parent"),
+    ("tests/t.py", "REPO = Path(__file__).resolve().parents[1]\nX = REPO.parent", "REPO.parent"),
+    ("benchmarks/b.py", "HERE = Path(__file__).resolve().parent\nX = HERE.parent.parent", "HERE.parent.parent"),
+    ("tests/t.py", 'p = "https://example.org/home/x"', None),
+    ("tests/t.py", 'get("/static/../server.py")  # a route the server must refuse', None),
+    ("tests/t.py", '{"participant": "../x"}', None),
+    ("tests/t.py", "\"import { t } from '../utils/X.js';\"", None),
+    (".ci/run", "command -v npm >/dev/null 2>&1; /usr/bin/env bash", None),
+    ("tests/t.py", 'Path("/proc/self/status")', None),
+    ("src/gesturegen/m.py", "models are cached in ~/.cache/gesturegen", None),
+    ("tests/t.py", "ROOT = Path(__file__).resolve().parents[1]\nX = ROOT / 'src'", None),
+    ("README.md", "set GESTUREGEN_DATA (else ../shared/data beside the checkout)", None),
+])
+def test_the_path_rule_finds_places_outside_and_passes_the_rest(name, line, hit):
+    found = _places_outside(name, line)
+    assert [f.rsplit(": ", 1)[1] for f in found] == ([hit] if hit else [])
