@@ -47,8 +47,9 @@ def mismatched_start(n_source: int, length: int, *, exclude: list[tuple[int, int
     exclude : list of (start, stop), frame ranges (stop exclusive) the part must not touch,
         e.g. the held-out stretch the clip comes from
     rng : np.random.Generator, optional
-        A uniformly random valid start; without it the earliest one (the prototype's choice:
-        the first 20 s of the recording for the held-out last 20 s).
+        A uniformly random valid start; without it the earliest one (the choice made for the
+        plain-numpy HFCRBM written before this package, docs/design.md: the first 20 s of
+        the recording for the held-out last 20 s).
 
     Raises
     ------

@@ -74,7 +74,11 @@ def wrist_positions(motion, wrist_joints) -> np.ndarray:
 
 
 def summed_wrist_speed(positions: np.ndarray, *, fps: float) -> np.ndarray:
-    """Sum over the joints of their speed (the prototype's "summed wrist speed"), (F,), cm/s."""
+    """Sum over the joints of their speed, (F,), cm/s.
+
+    The "summed wrist speed" that synchrony is measured against, as it was for the
+    plain-numpy HFCRBM written before this package (docs/design.md).
+    """
     speed = wrist_speed(positions, fps=fps)
     return speed if speed.ndim == 1 else speed.sum(axis=1)
 

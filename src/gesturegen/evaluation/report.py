@@ -84,7 +84,11 @@ def _ci(c: dict) -> str:
 
 
 def whole_table(result: dict) -> str:
-    """Markdown table of the whole held-out stretches (the prototype table's measures)."""
+    """Markdown table of the whole held-out stretches.
+
+    Its measures are those first used on the plain-numpy HFCRBM written before this package
+    to check the paper's claim (docs/design.md), so the two can be read side by side.
+    """
     lines = []
     for w in result["whole"]:
         style = f", style {w['style']}" if w.get("style") else ""

@@ -1,9 +1,9 @@
 """The training configuration: one typed config per layer, loadable from TOML and ``key=value``.
 
-Defaults follow ``docs/design`` ("Model") and the first prototype's finding that long
-training matters most; the values chosen were measured on ZEGGS-sized data
-(``docs/model-selection.md``; speed: ``benchmarks/bench_model.py``). Every field carries a
-comment saying what it is.
+Defaults follow ``docs/design`` ("Model") and what a plain-numpy HFCRBM, written before
+this package to check the paper's claim, found (``docs/design``): long training matters
+most; the values chosen were measured on ZEGGS-sized data (``docs/model-selection.md``;
+speed: ``benchmarks/bench_model.py``). Every field carries a comment saying what it is.
 
 Example TOML::
 

@@ -100,10 +100,11 @@ class HFCRBM:
 
         docs/design ("Generation"): per frame the top layer's visible starts at the previous
         frame's value plus Gaussian noise of std ``init_noise``, alternates hidden sampling
-        and visible mean-field ``gibbs_steps`` times (the last hidden pass is a sample, as the
-        prototype found best, or the probabilities when ``mean_field_last``), and ends on a
-        visible mean-field pass; the CRBM maps that vector down in one mean-field pass,
-        ``x_t = a + past A + W h`` (the bottom hidden units are never sampled).
+        and visible mean-field ``gibbs_steps`` times (the last hidden pass is a sample, as a
+        plain-numpy HFCRBM written before this package found best, docs/design; or the
+        probabilities when ``mean_field_last``), and ends on a visible mean-field pass; the
+        CRBM maps that vector down in one mean-field pass, ``x_t = a + past A + W h`` (the
+        bottom hidden units are never sampled).
 
         Parameters
         ----------
