@@ -96,3 +96,23 @@ def two_styles(tmp_path_factory):
     root = two_style_pairs(tmp_path_factory.mktemp("two_styles"))
     corpus = quiet_build([root / "speech", root / "neutral"], holdout_s=2.0)
     return root, corpus, train(corpus, tiny_config(crbm__epochs=20, fcrbm__epochs=20), seed=0, progress=False)
+
+
+@pytest.fixture(scope="session")
+def styles_corpus(two_styles):
+    """The corpus of ``two_styles`` (Speech and Neutral, 2 s held out per take)."""
+    return two_styles[1]
+
+
+@pytest.fixture(scope="session")
+def styles_model(two_styles):
+    """The tiny model ``two_styles`` trained on its corpus."""
+    return two_styles[2]
+
+
+@pytest.fixture(scope="session")
+def speech_wav(two_styles):
+    """The speech of the Speech take of ``two_styles``."""
+    from _synthetic_pairs import SPEECH_TAKE
+
+    return two_styles[0] / "speech" / f"{SPEECH_TAKE}.wav"

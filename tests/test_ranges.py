@@ -52,31 +52,16 @@ def test_a_bad_range_is_refused(low, high, match):
         FeatureRange(np.array(low), np.array(high))
 
 
-@pytest.fixture(scope="module")
-def corpus(two_styles):
-    return two_styles[1]
-
-
-@pytest.fixture(scope="module")
-def model(two_styles):
-    return two_styles[2]
-
-
-@pytest.fixture(scope="module")
-def wav(corpus):
-    return next(r.audio_path for r in corpus.recordings if r.style == "Speech")
-
-
-def test_a_trained_model_keeps_its_corpus_range(corpus, model, tmp_path):
-    low, high = corpus.feature_range()
-    np.testing.assert_array_equal(model.feature_range.low, low)
-    np.testing.assert_array_equal(model.feature_range.high, high)
-    model.save(tmp_path / "m")
+def test_a_trained_model_keeps_its_corpus_range(styles_corpus, styles_model, tmp_path):
+    low, high = styles_corpus.feature_range()
+    np.testing.assert_array_equal(styles_model.feature_range.low, low)
+    np.testing.assert_array_equal(styles_model.feature_range.high, high)
+    styles_model.save(tmp_path / "m")
     back = GestureModel.load(tmp_path / "m")
     np.testing.assert_array_equal(back.feature_range.high, high)
-    assert model.with_feature_range(None).feature_range is None and model.feature_range is not None
+    assert styles_model.with_feature_range(None).feature_range is None and styles_model.feature_range is not None
     with pytest.raises(ConfigError, match="it has 2 features"):
-        model.with_feature_range(FeatureRange(np.zeros(2), np.ones(2)))
+        styles_model.with_feature_range(FeatureRange(np.zeros(2), np.ones(2)))
     meta = json.loads((tmp_path / "m" / "model.json").read_text())
     meta["feature_range"]["low"] = meta["feature_range"]["low"][:-1]
     (tmp_path / "m" / "model.json").write_text(json.dumps(meta))
@@ -90,43 +75,44 @@ def _excess(model, corpus, motion):
     return range_excess(features, corpus.feature_range())
 
 
-def test_generation_keeps_widened_arms_within_the_margin(corpus, model, wav):
+def test_generation_keeps_widened_arms_within_the_margin(styles_corpus, styles_model, speech_wav):
     # a scaling that widens every feature threefold takes the arms far beyond the range ...
-    wide = model.with_variance_scaling({"Speech": VarianceScaling(np.zeros(model.stack.n_channels),
-                                                                   np.full(model.stack.n_channels, 3.0))})
-    options = dict(seed=1, style="Speech", fps=model.fps, rest=False, smooth=False)
-    free = generate(wide, wav, limit=False, **options)
-    held = generate(wide, wav, **options)
-    assert _excess(model, corpus, free).max() > 0.5
+    f = styles_model.stack.n_channels
+    wide = styles_model.with_variance_scaling({"Speech": VarianceScaling(np.zeros(f), np.full(f, 3.0))})
+    options = dict(seed=1, style="Speech", fps=styles_model.fps, rest=False, smooth=False)
+    free = generate(wide, speech_wav, limit=False, **options)
+    held = generate(wide, speech_wav, **options)
+    assert _excess(styles_model, styles_corpus, free).max() > 0.5
     # ... the limit keeps them within its margin, and leaves the frames inside the range as they were
-    assert _excess(model, corpus, held).max() <= LIMIT_MARGIN + 1e-9
+    assert _excess(styles_model, styles_corpus, held).max() <= LIMIT_MARGIN + 1e-9
     # frames inside the range are left as they were: a range around the widened motion's own
     # 1st to 99th percentiles holds some frames wholly and leaves others beyond it
     space = wide.arm_space
     features = space.codec.encode(free.values[:, np.asarray(space.channel_index)])
     bounds = FeatureRange(np.quantile(features, 0.01, axis=0), np.quantile(features, 0.99, axis=0))
-    free, held = generate(wide, wav, limit=False, **options), generate(wide.with_feature_range(bounds), wav, **options)
+    free = generate(wide, speech_wav, limit=False, **options)
+    held = generate(wide.with_feature_range(bounds), speech_wav, **options)
     inside = (range_excess(features, (bounds.low, bounds.high)) <= 0).all(axis=1)
     assert 0 < inside.sum() < inside.size
     np.testing.assert_array_equal(held.values[inside], free.values[inside])
     assert not np.allclose(held.values[~inside], free.values[~inside])
-    live = stream_motion(wide, wav, seed=1, style="Speech", rest=False, smooth=False)
-    assert _excess(model, corpus, live).max() <= LIMIT_MARGIN + 1e-9
+    live = stream_motion(wide, speech_wav, seed=1, style="Speech", rest=False, smooth=False)
+    assert _excess(styles_model, styles_corpus, live).max() <= LIMIT_MARGIN + 1e-9
     # a model without a range (written before ranges were kept) is not limited
-    np.testing.assert_array_equal(generate(wide.with_feature_range(None), wav, **options).values, free.values)
+    np.testing.assert_array_equal(generate(wide.with_feature_range(None), speech_wav, **options).values, free.values)
 
 
-def test_limited_frames_keep_their_rotation_turn(model):
+def test_limited_frames_keep_their_rotation_turn(styles_model):
     # arm channels beyond the range in one joint: limited frames decode to angles near the input's
-    space = model.arm_space
+    space, bounds = styles_model.arm_space, styles_model.feature_range
     rng = np.random.default_rng(0)
     arms = space.neutral_arms[None] + rng.normal(0, 40.0, (50, space.n_channels))
-    out, last = limit_arms(arms, space.codec, model.feature_range)
+    out, last = limit_arms(arms, space.codec, bounds)
     assert last.shape == (space.n_features,)
     assert np.abs(out - arms).max() < 180.0
-    mid = (model.feature_range.low + model.feature_range.high) / 2
+    mid = (bounds.low + bounds.high) / 2
     back = space.codec.align(space.codec.encode(out), mid)        # the representation the limit measured in
-    assert range_excess(back, (model.feature_range.low, model.feature_range.high)).max() <= LIMIT_MARGIN + 1e-6
+    assert range_excess(back, (bounds.low, bounds.high)).max() <= LIMIT_MARGIN + 1e-6
     # frame by frame (a stream), the same numbers up to rounding
-    one, _ = limit_arms(arms, space.codec, model.feature_range, frame_by_frame=True)
+    one, _ = limit_arms(arms, space.codec, bounds, frame_by_frame=True)
     np.testing.assert_allclose(one, out, atol=1e-9)
