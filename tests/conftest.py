@@ -1,4 +1,6 @@
-"""Shared test fixtures: where the real data lives (tests that need it skip without it).
+"""Shared test fixtures: where the real data lives (tests that need it skip without it), the
+shipped model, the synthetic two-style corpus and its tiny model, and damaged copies of saved
+model and corpus folders.
 
 The data folder is :func:`gesturegen.defaults.data_dir` (the environment variable
 ``GESTUREGEN_DATA``, with its documented fallback).
@@ -6,6 +8,8 @@ The data folder is :func:`gesturegen.defaults.data_dir` (the environment variabl
 
 from __future__ import annotations
 
+import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +17,6 @@ import pytest
 
 from gesturegen.defaults import DATA_ENV, data_dir
 
-REPO = Path(__file__).resolve().parents[1]
 DATA_DIR = data_dir()
 ZEGGS_BVH = DATA_DIR / "zeggs" / "067_Speech_2_x_1_0.bvh"
 ZEGGS_WAV = DATA_DIR / "zeggs" / "067_Speech_2_x_1_0.wav"
@@ -116,3 +119,90 @@ def speech_wav(two_styles):
     from _synthetic_pairs import SPEECH_TAKE
 
     return two_styles[0] / "speech" / f"{SPEECH_TAKE}.wav"
+
+
+# Damaged copies of a saved folder, for the tests that every reader of one refuses them with
+# the file named (tests/test_bad_input.py through the CLI, tests/test_hfcrbm.py through
+# GestureModel.load).
+def bad_model_dirs(good: Path, folder: Path) -> dict[str, tuple[Path, Path]]:
+    """Damaged copies of a model folder; name -> (model folder, file the error must name)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    out = {}
+
+    def copy(name):
+        d = folder / name
+        shutil.copytree(good, d)
+        return d
+
+    d = copy("no_npz"); (d / "model.npz").unlink(); out["missing_npz"] = (d, d / "model.npz")      # noqa: E702
+    d = copy("no_json"); (d / "model.json").unlink(); out["missing_json"] = (d, d / "model.json")  # noqa: E702
+    d = copy("garbage_npz"); (d / "model.npz").write_bytes(b"\x00garbage" * 50)                    # noqa: E702
+    out["garbage_npz"] = (d, d / "model.npz")
+    d = copy("truncated_npz")
+    data = (d / "model.npz").read_bytes()
+    (d / "model.npz").write_bytes(data[: len(data) // 2])
+    out["truncated_npz"] = (d, d / "model.npz")
+    with np.load(good / "model.npz", allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    d = copy("pickle_npz")
+    np.savez(d / "model.npz", **{**arrays, "crbm_W": np.array([{"evil": 1}, None], dtype=object)})
+    out["pickle_npz"] = (d, d / "model.npz")
+    d = copy("missing_array")
+    np.savez(d / "model.npz", **{k: v for k, v in arrays.items() if k != "fcrbm_Wv"})
+    out["missing_array"] = (d, d / "model.npz")
+    d = copy("nan_array")
+    bad = dict(arrays)
+    bad["crbm_W"] = bad["crbm_W"].copy()
+    bad["crbm_W"].flat[0] = np.nan
+    np.savez(d / "model.npz", **bad)
+    out["nan_array"] = (d, d / "model.npz")
+    d = copy("nan_mean")                                    # the normaliser, not a weight
+    np.savez(d / "model.npz", **{**arrays, "mean": np.full_like(arrays["mean"], np.nan)})
+    out["nan_mean"] = (d, d / "model.npz")
+    d = copy("wrong_shape")
+    bad = dict(arrays)
+    bad["fcrbm_Wv"] = bad["fcrbm_Wv"][:-1]
+    np.savez(d / "model.npz", **bad)
+    out["wrong_shape"] = (d, d / "model.npz")
+    d = copy("bad_json"); (d / "model.json").write_bytes(b"{not json \xff")                         # noqa: E702
+    out["bad_json"] = (d, d / "model.json")
+    d = copy("json_list"); (d / "model.json").write_text("[1, 2, 3]")                              # noqa: E702
+    out["json_not_a_model"] = (d, d / "model.json")
+    d = copy("json_missing_key")
+    meta = json.loads((good / "model.json").read_text())
+    del meta["arm_space"]["skeleton"]
+    (d / "model.json").write_text(json.dumps(meta))
+    out["json_missing_key"] = (d, d)
+    f = folder / "a_file"
+    f.write_text("not a folder")
+    out["is_a_file"] = (f, f)
+    out["does_not_exist"] = (folder / "nowhere", folder / "nowhere")
+    return out
+
+
+def bad_corpus_dirs(good: Path, folder: Path) -> dict[str, tuple[Path, Path]]:
+    """Damaged copies of a corpus folder; name -> (corpus folder, file the error must name)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    out = {}
+
+    def copy(name):
+        d = folder / name
+        shutil.copytree(good, d)
+        return d
+
+    d = copy("no_npz"); (d / "corpus.npz").unlink(); out["missing_npz"] = (d, d / "corpus.npz")   # noqa: E702
+    d = copy("garbage_npz"); (d / "corpus.npz").write_bytes(b"\x00garbage" * 50)                 # noqa: E702
+    out["garbage_npz"] = (d, d / "corpus.npz")
+    d = copy("truncated_npz")
+    data = (d / "corpus.npz").read_bytes()
+    (d / "corpus.npz").write_bytes(data[: len(data) // 2])
+    out["truncated_npz"] = (d, d / "corpus.npz")
+    with np.load(good / "corpus.npz", allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    d = copy("pickle_npz")
+    np.savez(d / "corpus.npz", **{**arrays, "mean": np.array([object()], dtype=object)})
+    out["pickle_npz"] = (d, d / "corpus.npz")
+    d = copy("bad_json"); (d / "corpus.json").write_text("{")                                    # noqa: E702
+    out["bad_json"] = (d, d / "corpus.json")
+    out["does_not_exist"] = (folder / "nowhere", folder / "nowhere")
+    return out

@@ -28,6 +28,7 @@ import pytest
 import soundfile as sf
 from _models_synthetic import tiny_config
 from _synthetic_pairs import SR, _bvh_text, _motion_values, _tone_bursts, _write_pair
+from conftest import bad_corpus_dirs, bad_model_dirs
 
 from gesturegen.cli import main
 from gesturegen.data.prepare import prepare
@@ -178,87 +179,6 @@ def odd_wavs(folder: Path) -> dict[str, Path]:
     sf.write(out["six_channels"], np.repeat(tone[:, None], 6, axis=1) * np.linspace(0.2, 1, 6), SR)
     t = np.arange(2 * 96000) / 96000
     sf.write(out["96khz"], (0.3 * np.sin(2 * np.pi * 180 * t) * (t > 0.3) * (t < 1.6)).astype(np.float32), 96000)
-    return out
-
-
-def bad_model_dirs(good: Path, folder: Path) -> dict[str, tuple[Path, Path]]:
-    """Damaged copies of a model folder; name -> (model folder, file the error must name)."""
-    folder.mkdir(parents=True, exist_ok=True)
-    out = {}
-
-    def copy(name):
-        d = folder / name
-        shutil.copytree(good, d)
-        return d
-
-    d = copy("no_npz"); (d / "model.npz").unlink(); out["missing_npz"] = (d, d / "model.npz")      # noqa: E702
-    d = copy("no_json"); (d / "model.json").unlink(); out["missing_json"] = (d, d / "model.json")  # noqa: E702
-    d = copy("garbage_npz"); (d / "model.npz").write_bytes(b"\x00garbage" * 50)                    # noqa: E702
-    out["garbage_npz"] = (d, d / "model.npz")
-    d = copy("truncated_npz")
-    data = (d / "model.npz").read_bytes()
-    (d / "model.npz").write_bytes(data[: len(data) // 2])
-    out["truncated_npz"] = (d, d / "model.npz")
-    with np.load(good / "model.npz", allow_pickle=False) as z:
-        arrays = {k: z[k] for k in z.files}
-    d = copy("pickle_npz")
-    np.savez(d / "model.npz", **{**arrays, "crbm_W": np.array([{"evil": 1}, None], dtype=object)})
-    out["pickle_npz"] = (d, d / "model.npz")
-    d = copy("missing_array")
-    np.savez(d / "model.npz", **{k: v for k, v in arrays.items() if k != "fcrbm_Wv"})
-    out["missing_array"] = (d, d / "model.npz")
-    d = copy("nan_array")
-    bad = dict(arrays)
-    bad["crbm_W"] = bad["crbm_W"].copy()
-    bad["crbm_W"].flat[0] = np.nan
-    np.savez(d / "model.npz", **bad)
-    out["nan_array"] = (d, d / "model.npz")
-    d = copy("wrong_shape")
-    bad = dict(arrays)
-    bad["fcrbm_Wv"] = bad["fcrbm_Wv"][:-1]
-    np.savez(d / "model.npz", **bad)
-    out["wrong_shape"] = (d, d / "model.npz")
-    d = copy("bad_json"); (d / "model.json").write_bytes(b"{not json \xff")                         # noqa: E702
-    out["bad_json"] = (d, d / "model.json")
-    d = copy("json_list"); (d / "model.json").write_text("[1, 2, 3]")                              # noqa: E702
-    out["json_not_a_model"] = (d, d / "model.json")
-    d = copy("json_missing_key")
-    meta = json.loads((good / "model.json").read_text())
-    del meta["arm_space"]["skeleton"]
-    (d / "model.json").write_text(json.dumps(meta))
-    out["json_missing_key"] = (d, d)
-    f = folder / "a_file"
-    f.write_text("not a folder")
-    out["is_a_file"] = (f, f)
-    out["does_not_exist"] = (folder / "nowhere", folder / "nowhere")
-    return out
-
-
-def bad_corpus_dirs(good: Path, folder: Path) -> dict[str, tuple[Path, Path]]:
-    """Damaged copies of a corpus folder; name -> (corpus folder, file the error must name)."""
-    folder.mkdir(parents=True, exist_ok=True)
-    out = {}
-
-    def copy(name):
-        d = folder / name
-        shutil.copytree(good, d)
-        return d
-
-    d = copy("no_npz"); (d / "corpus.npz").unlink(); out["missing_npz"] = (d, d / "corpus.npz")   # noqa: E702
-    d = copy("garbage_npz"); (d / "corpus.npz").write_bytes(b"\x00garbage" * 50)                 # noqa: E702
-    out["garbage_npz"] = (d, d / "corpus.npz")
-    d = copy("truncated_npz")
-    data = (d / "corpus.npz").read_bytes()
-    (d / "corpus.npz").write_bytes(data[: len(data) // 2])
-    out["truncated_npz"] = (d, d / "corpus.npz")
-    with np.load(good / "corpus.npz", allow_pickle=False) as z:
-        arrays = {k: z[k] for k in z.files}
-    d = copy("pickle_npz")
-    np.savez(d / "corpus.npz", **{**arrays, "mean": np.array([object()], dtype=object)})
-    out["pickle_npz"] = (d, d / "corpus.npz")
-    d = copy("bad_json"); (d / "corpus.json").write_text("{")                                    # noqa: E702
-    out["bad_json"] = (d, d / "corpus.json")
-    out["does_not_exist"] = (folder / "nowhere", folder / "nowhere")
     return out
 
 

@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 from _models_synthetic import sinusoid_corpus, tiny_config
+from conftest import bad_model_dirs
 
 from gesturegen.errors import ModelError
 from gesturegen.models import GestureModel, train
@@ -185,20 +186,23 @@ def _rewrite_npz(path, **changes):
     np.savez(path / "model.npz", **arrays)
 
 
-@pytest.mark.parametrize("damage, match", [
-    (lambda p: (p / "model.npz").unlink(), "missing"),
-    (lambda p: (p / "model.npz").write_bytes(b"PK\x03\x04 garbage"), "corrupt"),
-    (lambda p: (p / "model.json").write_text("{not json"), "JSON"),
-    (lambda p: _rewrite_npz(p, fcrbm_Wv=None), "missing: fcrbm_Wv"),
-    (lambda p: _rewrite_npz(p, fcrbm_Wv=np.zeros((3, 3))), "shape"),
-    (lambda p: _rewrite_npz(p, crbm_W=np.array([{"a": 1}], dtype=object)), "pickle"),
-    (lambda p: _rewrite_npz(p, mean=np.full(6, np.nan)), "finite"),
+@pytest.fixture(scope="module")
+def damaged(model, tmp_path_factory):
+    """Damaged copies of the model's folder (``conftest.bad_model_dirs``)."""
+    root = tmp_path_factory.mktemp("damaged")
+    return bad_model_dirs(model.save(root / "model"), root / "bad")
+
+
+@pytest.mark.parametrize("kind, match", [
+    ("missing_npz", "missing"), ("truncated_npz", "corrupt"), ("bad_json", "JSON"),
+    ("missing_array", "missing: fcrbm_Wv"), ("wrong_shape", "shape"), ("pickle_npz", "pickle"),
+    ("nan_mean", "finite"),
 ])
-def test_load_rejects_damaged_model_folders(model, tmp_path, damage, match):
-    path = model.save(tmp_path / "model")
-    damage(path)
-    with pytest.raises(ModelError, match=match):
+def test_load_rejects_damaged_model_folders(damaged, kind, match):
+    path, named = damaged[kind]
+    with pytest.raises(ModelError, match=match) as info:
         GestureModel.load(path)
+    assert str(info.value).startswith(str(named))
 
 
 def test_the_model_prints_one_short_line(model):
