@@ -18,7 +18,7 @@ def test_the_data_folder_is_the_setting_when_it_is_set(monkeypatch, tmp_path):
 
 def test_the_setting_expands_the_home_folder(monkeypatch, tmp_path):
     monkeypatch.setenv("HOME", str(tmp_path))
-    monkeypatch.setenv(DATA_ENV, "~/takes")
+    monkeypatch.setenv(DATA_ENV, str(Path("~", "takes")))
     assert data_dir() == tmp_path / "takes"
 
 
