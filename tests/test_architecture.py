@@ -20,7 +20,7 @@ PACKAGE = ROOT / "src" / "gesturegen"
 
 FLOORS = (
     ("errors", "_version", "_scalar"),  # the error types; the version string; numpy for one float
-    ("_atomic", "defaults"),         # atomic writes; where the shipped model lives
+    ("_atomic", "defaults"),         # atomic writes; where the shipped model and the data live
     ("_folder",),                    # npz + JSON folders (models, corpora)
     ("motion", "audio"),             # BVH and kinematics; speech and Praat prosody
     ("data",),                       # corpus preparation: pairs, segments, labels, features
