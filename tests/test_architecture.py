@@ -10,6 +10,8 @@ same floor do not import each other.
 from __future__ import annotations
 
 import ast
+import re
+import subprocess
 import tomllib
 from pathlib import Path
 
@@ -214,7 +216,6 @@ def test_the_shipped_files_hold_no_path_of_the_machine_they_were_made_on():
     # the package's data files go into the wheel: an absolute path there means nothing on a
     # user's machine (and names the one the model was trained on)
     import json
-    import re
 
     absolute = re.compile(r"^(/|[A-Za-z]:[\\/])")
     found = []
@@ -243,25 +244,17 @@ _DATA_ENV = "GESTUREGEN_DATA"
 _DATA_SETTING = "src/gesturegen/defaults.py"
 
 
-def _patterns():
-    import re
-
-    roots = "|".join(_MACHINE_ROOTS)
-    absolute = re.compile(rf"(?<![\w./~%-])(?:/(?:{roots})(?![\w.-])|~[\w-]*/(?!\.)|\b[A-Za-z]:\\)")
-    climb = re.compile(r"(?<![\w./%-])(?:\.\./)+[\w.-]+/")
-    js_import = re.compile(r"""\b(?:from|import)\s*\(?\s*\\?["']$""")
-    from_file = (r"Path\(__file__\)(?:\.resolve\(\)|\.absolute\(\))?"
-                 r"((?:\.parent\b|\.parents\[\d+\])(?:\.parent\b)*)")
-    return re, absolute, climb, js_import, from_file
+# a slash and a machine root, a tilde home folder (not a dot-folder), a Windows drive
+_ABSOLUTE = re.compile(rf"(?<![\w./~%-])(?:/(?:{'|'.join(_MACHINE_ROOTS)})(?![\w.-])|~[\w-]*/(?!\.)|\b[A-Za-z]:\\)")
+_CLIMB = re.compile(r"(?<![\w./%-])(?:\.\./)+[\w.-]+/")          # dots, slash, a name, slash: a path that climbs
+_JS_IMPORT = re.compile(r"""\b(?:from|import)\s*\(?\s*\\?["']$""")  # what comes before an import's path
+_FROM_FILE = (r"Path\(__file__\)(?:\.resolve\(\)|\.absolute\(\))?"
+              r"((?:\.parent\b|\.parents\[\d+\])(?:\.parent\b)*)")
 
 
 def _tracked_text_files():
     """(path relative to the root, text) of every tracked file that is text (not binary, not
     a lock file); skips when this is not a git checkout (an unpacked sdist)."""
-    import subprocess
-
-    import pytest
-
     try:
         listed = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, check=True).stdout
     except (OSError, subprocess.CalledProcessError):
@@ -302,27 +295,24 @@ def _exempt_lines(name: str) -> set[int]:
 
 def _steps(chain: str) -> int:
     """Parent steps of a chain of ``.parent`` and ``.parents[N]``."""
-    import re
-
     return sum(int(n) + 1 if n else 1 for n in re.findall(r"\.parents?(?:\[(\d+)\])?", chain))
 
 
 def _places_outside(name: str, text: str) -> list[str]:
     """``file:line: what`` for each place outside the repository that this file names."""
-    re, absolute, climb, js_import, from_file = _patterns()
     skip = _exempt_lines(name)
     to_root = len(Path(name).parts)                # parent steps from the file up to the root
     named = {}                                     # NAME = Path(__file__)...: its parent steps
     if name.endswith(".py"):
-        named = {m.group(1): _steps(m.group(2)) for m in re.finditer(rf"^\s*(\w+)\s*=\s*{from_file}", text, re.M)}
+        named = {m.group(1): _steps(m.group(2)) for m in re.finditer(rf"^\s*(\w+)\s*=\s*{_FROM_FILE}", text, re.M)}
     found = []
     for number, line in enumerate(text.splitlines(), 1):
         if number in skip or (name.endswith(".md") and _DATA_ENV in line):
             continue
-        hits = [m.group(0) for m in absolute.finditer(line)]
-        hits += [m.group(0) for m in climb.finditer(line) if not js_import.search(line[:m.start()])]
+        hits = [m.group(0) for m in _ABSOLUTE.finditer(line)]
+        hits += [m.group(0) for m in _CLIMB.finditer(line) if not _JS_IMPORT.search(line[:m.start()])]
         if name.endswith(".py"):
-            hits += [m.group(0) for m in re.finditer(from_file, line) if _steps(m.group(1)) > to_root]
+            hits += [m.group(0) for m in re.finditer(_FROM_FILE, line) if _steps(m.group(1)) > to_root]
             for var, steps in named.items():
                 hits += [m.group(0) for m in re.finditer(rf"\b{var}((?:\.parent\b)+)", line)
                          if steps + _steps(m.group(1)) > to_root]
@@ -371,7 +361,6 @@ def test_no_document_names_a_place_outside_the_repository():
 
 def test_the_data_setting_is_read_in_one_place():
     """Only gesturegen.defaults.data_dir reads the data setting from the environment."""
-    re = _patterns()[0]
     reads = re.compile(r"""(?:getenv|environ\.get|environ\[)\s*\(?\s*(?:["']GESTUREGEN_DATA["']|DATA_ENV\b)""")
     found = [(name, number) for name, text in _tracked_text_files() if name.endswith(".py")
              for number, line in enumerate(text.splitlines(), 1) if reads.search(line)]
