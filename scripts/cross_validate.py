@@ -52,9 +52,9 @@ def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, st
              gen_variants=()) -> list[dict]:
     """The fold's rows: the model trained on the fold's corpus; with ``calibrate`` the same
     model with its emphasis strength calibrated per style on the fold's training speech
-    (:func:`gesturegen.evaluation.calibration.calibrate_emphasis`); for each of
+    (:func:`gesturegen.training.calibration.calibrate_emphasis`); for each of
     ``variance_gains`` the same model with its variance compensation calibrated on that speech
-    with that largest gain (:func:`~gesturegen.evaluation.calibration.calibrate_variance`),
+    with that largest gain (:func:`~gesturegen.training.calibration.calibrate_variance`),
     then its pause pose and pace per style and its emphasis strength (as ``gesturegen train``
     does; with ``shared_rest`` also without them; with ``centre_kept`` also with the
     compensation's centre left where the model's output has it); with ``unlimited`` the model (and
@@ -71,14 +71,14 @@ def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, st
     blocks, as it generates and as each of ``gen_variants`` (:func:`parse_variant`) generates,
     without retraining (:func:`field_columns`)."""
     from gesturegen.data.prepare import prepare
-    from gesturegen.evaluation.calibration import (
+    from gesturegen.evaluation.quality import holdout_quality, one_step_prediction
+    from gesturegen.models import train
+    from gesturegen.training.calibration import (
         calibrate_emphasis,
         calibrate_pause_pace,
         calibrate_pause_pose,
         calibrate_variance,
     )
-    from gesturegen.evaluation.quality import holdout_quality, one_step_prediction
-    from gesturegen.models import train
 
     def prepared(data, name, *, holdout_files, motion_only):
         with warnings.catch_warnings():

@@ -73,15 +73,15 @@ RESTARTS = 1
 def main(argv=None) -> int:
     from gesturegen.data.prepare import prepare, summary_table
     from gesturegen.defaults import data_dir
-    from gesturegen.evaluation.calibration import (
+    from gesturegen.evaluation.quality import format_one_step, format_quality, holdout_quality, one_step_prediction
+    from gesturegen.models import load_config
+    from gesturegen.training import train
+    from gesturegen.training.calibration import (
         format_calibration,
         format_pause_pace,
         format_pause_pose,
         format_variance,
     )
-    from gesturegen.evaluation.quality import format_one_step, format_quality, holdout_quality, one_step_prediction
-    from gesturegen.models import load_config
-    from gesturegen.training import train
 
     data = data_dir()
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -10,7 +10,7 @@ import pytest
 from _synthetic_pairs import quiet_build
 from conftest import ZEGGS_BVH, _need
 
-from gesturegen.evaluation.calibration import calibrate_emphasis, format_calibration
+from gesturegen.training.calibration import calibrate_emphasis, format_calibration
 
 
 @pytest.fixture(scope="module")

@@ -35,7 +35,7 @@ TRANSCENDENTAL = {"sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", 
 
 # (module, function): why a math function there has no numpy path to match
 ALLOWED = {
-    ("gesturegen/generation/stages/emphasis.py", "exp"): "one smoothing coefficient per run, shared by offline and live",
+    ("gesturegen/generation/stages/emphasis.py", "exp"): "one smoothing coefficient per run, shared offline and live",
 }
 
 

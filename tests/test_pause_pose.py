@@ -1,4 +1,4 @@
-"""The pause pose per style (``gesturegen.evaluation.calibration.calibrate_pause_pose``): a
+"""The pause pose per style (``gesturegen.training.calibration.calibrate_pause_pose``): a
 style whose person holds the arms raised through a long pause settles there, a style whose
 person lowers them rests low; generation, offline and live, and the model files keep it."""
 
@@ -11,9 +11,9 @@ from _models_synthetic import tiny_config
 from _synthetic_pairs import SR, SRC_FPS, _bvh_text, _motion_values, _tone_bursts, quiet_build
 
 from gesturegen.errors import ConfigError, ModelError
-from gesturegen.evaluation.calibration import calibrate_pause_pose, format_pause_pose
 from gesturegen.generation import generate, stream_motion
 from gesturegen.models import GestureModel, train
+from gesturegen.training.calibration import calibrate_pause_pose, format_pause_pose
 
 SPEECH = [(1.0, 4.0), (8.0, 11.5)]          # a 4 s pause between the two phrases
 HOLDER, LOWERER = "067_Speech_2_x_1_0", "001_Neutral_0_x_1_0"
@@ -139,8 +139,8 @@ def test_pause_pace_follows_how_much_the_person_slows_in_pauses(styles):
     pauses; each chosen pace is the grid's nearest to the person's ratio. (The tiny model
     hardly moves in speech, so its ratios are far above any person's: only their order and
     the choice are checked.)"""
-    from gesturegen.evaluation.calibration import calibrate_pause_pace, format_pause_pace
     from gesturegen.generation import generation_options
+    from gesturegen.training.calibration import calibrate_pause_pace, format_pause_pace
 
     corpus, _, posed, _ = styles
     paced, report = calibrate_pause_pace(corpus, posed, paces=(0.3, 0.6, 1.0), seeds=(0,))

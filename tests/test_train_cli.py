@@ -10,8 +10,8 @@ from gesturegen.cli import main
 from gesturegen.cli.train import checkpoint_path
 from gesturegen.data.corpus import Corpus
 from gesturegen.errors import ConfigError, ModelError
-from gesturegen.evaluation.calibration import MAX_VARIANCE_GAIN
 from gesturegen.models import CRBMConfig, GestureModel, TrainConfig, load_config, parse_overrides, train
+from gesturegen.training.calibration import MAX_VARIANCE_GAIN
 
 SETS = [f"{k}={v}" for k, v in TINY.items()] + ["crbm.epochs=4", "fcrbm.epochs=3"]
 

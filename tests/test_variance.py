@@ -12,13 +12,13 @@ from _models_synthetic import tiny_config
 
 from gesturegen.cli import main
 from gesturegen.errors import ConfigError, ModelError
-from gesturegen.evaluation.calibration import calibrate_variance, format_variance
 from gesturegen.generation import GestureStream, generate, generate_many, stream_motion
 from gesturegen.generation.generate import generate_features
 from gesturegen.generation.stages.frame_rate import at_frame_rate
 from gesturegen.models import GestureModel, train
 from gesturegen.models.variance import VarianceScaling
 from gesturegen.motion.bvh import read_bvh
+from gesturegen.training.calibration import calibrate_variance, format_variance
 
 OFF = dict(retime=False, rest=False, emphasis=False, limit=False, smooth=False)     # the model's frames, decoded
 

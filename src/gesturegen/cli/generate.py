@@ -189,9 +189,7 @@ def run(args: argparse.Namespace) -> int:
     if args.live:
         from ..generation import stream_motion
 
-        motions = [at_frame_rate(stream_motion(model, s, seed=args.seed, correlation=correlation,
-                                               initial_pose=args.initial_pose, gibbs_steps=args.gibbs_steps,
-                                               style=options.style, **stage_switches(args)), options.fps)
+        motions = [at_frame_rate(stream_motion(model, s, seed=args.seed, options=options), options.fps)
                    for s in args.speech]
     else:
         motions = generate_many(model, args.speech, seeds=[args.seed] * len(args.speech), options=options)

@@ -22,7 +22,7 @@ from ..motion.bvh import read_bvh
 from ..motion.types import Motion
 from .stages import StageSettings, stage_settings
 
-__all__ = ["GenerationOptions", "generation_options", "check_gibbs_steps", "seed_frames"]
+__all__ = ["GenerationOptions", "generation_options", "options_or", "check_gibbs_steps", "seed_frames"]
 
 
 @dataclass(frozen=True)
@@ -84,10 +84,25 @@ def generation_options(model, *, style: str | None = None, correlation="sample",
         For an initial pose that is not of the model's skeleton.
     """
     k = check_gibbs_steps(gibbs_steps)
-    record = model.style_record(model.resolve_style(style, option=option))
+    record = model.style_record(style, option=option)
     m = record.model
     stages = stage_settings(m, record, start_at_rest=initial_pose is None, fps=fps, **switches)
     return GenerationOptions(record.style, correlation, k, seed_frames(m, initial_pose), stages)
+
+
+def options_or(model, options: GenerationOptions | None, defaults: dict, keywords: dict) -> GenerationOptions:
+    """``options`` when a caller gives them (the ``keywords`` then at their ``defaults``),
+    else :func:`generation_options` made from the keywords: how every entry point takes
+    either. ConfigError for options of another type, or for both."""
+    if options is None:
+        return generation_options(model, **keywords)
+    if not isinstance(options, GenerationOptions):
+        raise ConfigError("options", f"expected GenerationOptions, got {type(options).__name__}")
+    for key, value in keywords.items():
+        default = defaults[key]
+        if not (value is default or (type(value) is type(default) and value == default)):
+            raise ConfigError(key, "give either options or the keywords, not both")
+    return options
 
 
 def seed_frames(model, initial_pose=None) -> np.ndarray:

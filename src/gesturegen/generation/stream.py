@@ -46,11 +46,15 @@ from ..errors import AudioError, ConfigError, GestureGenError, ModelError
 from ..models.chains import ChainRunner
 from ..motion.types import Motion
 from .generate import CORRELATION_BLOCK_S, correlation_track
-from .options import generation_options
+from .options import GenerationOptions, options_or
 from .stages import LiveStages
 from .stages.speech import LiveSpeech
 
 __all__ = ["GestureStream", "stream_motion"]
+
+# GestureStream's keywords that make a GenerationOptions, and their defaults
+_STREAM_DEFAULTS = dict(correlation="random", style=None, initial_pose=None, gibbs_steps=GIBBS_STEPS, smooth=True,
+                        retime=True, rest=None, emphasis=True, variance=True, limit=True)
 
 # stream_motion pushes a recording in pieces of this length, as a microphone callback might
 PIECE_S = 0.1
@@ -97,6 +101,10 @@ class GestureStream:
         frame sees the speech up to the label window's edge ahead of it, so the arms leave
         rest later than offline when speech resumes, no faster than the offline ramp
         (:func:`~gesturegen.generation.stages.rest.leave_rest_by`).
+    options : GenerationOptions, optional
+        The options already checked (:func:`~gesturegen.generation.options.generation_options`;
+        a stream takes ``correlation`` "random" or values there too); the keywords from
+        ``correlation`` to ``limit`` must then be left as they are.
     style : str, optional
         One of ``model.styles`` (default ``model.default_style``), as for
         :func:`gesturegen.generation.generate`: it gates the top layer, and the correlation
@@ -123,7 +131,7 @@ class GestureStream:
                  gibbs_steps: int = GIBBS_STEPS, smooth: bool | str = True, block_frames: int | None = None,
                  context_s: float | None = None, margin_s: float | None = None, style: str | None = None,
                  retime: bool = True, rest: bool | None = None, emphasis: bool = True, variance: bool = True,
-                 limit: bool = True):
+                 limit: bool = True, options: GenerationOptions | None = None):
         if isinstance(sr, bool) or not isinstance(sr, (int, np.integer)) or sr <= 0:
             raise ConfigError("sr", f"must be a positive whole number of samples per second, got {sr!r}")
         if block_frames is None:
@@ -135,9 +143,9 @@ class GestureStream:
                 continue
             if not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(v) or v < 0:
                 raise ConfigError(key, f"must be a number of seconds >= 0, got {v!r}")
-        options = generation_options(model, style=style, initial_pose=initial_pose, gibbs_steps=gibbs_steps,
-                                     smooth=smooth, retime=retime, rest=rest, emphasis=emphasis, variance=variance,
-                                     limit=limit)
+        options = options_or(model, options, _STREAM_DEFAULTS, dict(
+            correlation=correlation, style=style, initial_pose=initial_pose, gibbs_steps=gibbs_steps, smooth=smooth,
+            retime=retime, rest=rest, emphasis=emphasis, variance=variance, limit=limit))
         self.style = options.style
         model = self.model = options.model_for(model)      # the style's own model where it has one
         self._layout = model.label_layout
@@ -152,7 +160,7 @@ class GestureStream:
         self._reference = RunningReference()
         self._w = int(model.label_window)
         self._pool = np.asarray(model.correlation_pool(self.style)[0], dtype=np.float64)   # this style's
-        self._corr_mode, self._corr_const = _check_stream_correlation(model, correlation, self._pool)
+        self._corr_mode, self._corr_const = _check_stream_correlation(model, options.correlation, self._pool)
         rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         self._label_rng, self._chain_rng = rng.spawn(2)         # as generate() splits its generator
         self._corr_block = max(1, min(self._pool.shape[0], int(round(CORRELATION_BLOCK_S * self.fps))))

@@ -129,11 +129,11 @@ class GestureModel(ArmSpaceFields):
     emphasis_scale : Mapping[str, float]
         For some of :attr:`styles`, the strength of the emphasis stage's strokes
         (``EmphasisConfig.scale``; 1 for a style not listed), calibrated on the training
-        speech (:func:`gesturegen.evaluation.calibration.calibrate_emphasis`).
+        speech (:func:`gesturegen.training.calibration.calibrate_emphasis`).
     variance_scaling : Mapping[str, VarianceScaling]
         For some of :attr:`styles`, the global-variance compensation of the model's output
         (:mod:`gesturegen.models.variance`; none for a style not listed), calibrated on the
-        training speech (:func:`gesturegen.evaluation.calibration.calibrate_variance`).
+        training speech (:func:`gesturegen.training.calibration.calibrate_variance`).
     feature_range : FeatureRange, optional
         The lowest and highest value of each arm feature over the training motion
         (:mod:`gesturegen.models.ranges`): generation keeps the arms inside it. None (a model
@@ -142,12 +142,12 @@ class GestureModel(ArmSpaceFields):
         For some of :attr:`styles`, the pose (arm channels, degrees) the arms settle in during
         that style's long pauses, where the arm space's shared rest pose is used otherwise
         (calibrated on the training speech:
-        :func:`gesturegen.evaluation.calibration.calibrate_pause_pose`).
+        :func:`gesturegen.training.calibration.calibrate_pause_pose`).
     pause_pace : Mapping[str, float]
         For some of :attr:`styles`, the rate (of real time) at which the retiming plays the
         motion in quiet frames (``RetimeConfig.slow``; its default for a style not listed),
         calibrated on the training speech
-        (:func:`gesturegen.evaluation.calibration.calibrate_pause_pace`).
+        (:func:`gesturegen.training.calibration.calibrate_pause_pace`).
     """
 
     def __init__(self, stack: HFCRBM, *, fps: float, arm_space: ArmSpace, label_layout: LabelLayout,
@@ -356,13 +356,18 @@ class GestureModel(ArmSpaceFields):
     def _checked_paces(self, paces: Mapping[str, float]) -> dict[str, float]:
         return self._per_style_numbers("pause_pace", paces, lambda v: 0 < v <= 1, "the pace", "in (0, 1]")
 
-    def style_record(self, style: str | None = None) -> StyleRecord:
+    def style_record(self, style: str | None = None, *, option: str = "style") -> StyleRecord:
         """Everything generation reads of this model for ``style`` (default: the default
-        style), in one record; ConfigError naming the model's styles for an unknown one."""
-        style = self.resolve_style(style)
+        style), in one record: generation reads a style's settings only through it.
+        ConfigError naming ``option`` and the model's styles for an unknown style."""
+        style = self.resolve_style(style, option=option)
         m = self.style_models.get(style, self)
+        rest = None
+        if m.arm_space.has_rest:
+            own = m.pause_pose.get(style)
+            rest = own if own is not None else m.arm_space.rest_arms
         return StyleRecord(style, m, m.emphasis_scale.get(style, 1.0), m.variance_scaling.get(style),
-                           m.pause_pace.get(style), m.rest_pose(style) if m.arm_space.has_rest else None)
+                           m.pause_pace.get(style), rest)
 
     def rest_pose(self, style: str | None = None) -> np.ndarray | None:
         """The pose (arm channels, degrees) ``style``'s arms come to in pauses: its own pause

@@ -13,7 +13,7 @@ style, so that a stream applies it frame by frame exactly as offline generation 
 on the model's normalised arm features, per feature, after the model and before decoding.
 ``centre`` is the mean of the model's own output and ``gain`` the person's standard deviation
 over the model's, both measured on the style's training speech
-(:func:`gesturegen.evaluation.calibration.calibrate_variance`); the gain is bounded.
+(:func:`gesturegen.training.calibration.calibrate_variance`); the gain is bounded.
 ``target`` is where the centre goes: the model's output is not only narrower than the
 person's poses but off their mean (on its training speech the shipped model's arm features
 sat a median 0.4 of the person's standard deviation from the person's mean, up to 1.4), so

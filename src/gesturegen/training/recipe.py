@@ -11,7 +11,7 @@ their arguments, progress and writing; :func:`gesturegen.train` is this function
 2. The style models (:meth:`gesturegen.models.GestureModel.with_style_model`): each
    generates its one style, the model trained here the others.
 3. The calibrations on the training speech, in the order generation applies them
-   (:func:`gesturegen.evaluation.calibration.calibrate`): each style's pose spread, pause
+   (:func:`gesturegen.training.calibration.calibrate`): each style's pose spread, pause
    pose, pause pace and emphasis strength. Their reports go to ``model.training``
    (``variance_calibration``, ``pause_pose_calibration``, ``pause_pace_calibration``,
    ``emphasis_calibration``, the last with the calibration's ``seconds``).
@@ -30,10 +30,10 @@ from pathlib import Path
 
 from ..data.corpus import Corpus
 from ..errors import ConfigError, CorpusError
-from ..evaluation.calibration import calibrate as calibrate_stages
 from ..models.config import TrainConfig
 from ..models.model import GestureModel, style_model_problem
 from ..models.train import train as train_stack
+from .calibration import calibrate as calibrate_stages
 from .restarts import train_restarts
 
 # model.training key of each calibration's report (the model card reads them there)

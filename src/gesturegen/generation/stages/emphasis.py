@@ -56,7 +56,7 @@ class EmphasisConfig:
     scale : float
         Multiplies both gains: a style's strength of strokes, which a model may carry per
         style (``GestureModel.emphasis_scale``, calibrated on its training speech by
-        :func:`gesturegen.evaluation.calibration.calibrate_emphasis`); 1 by default.
+        :func:`gesturegen.training.calibration.calibrate_emphasis`); 1 by default.
     """
 
     below_db: float = 12.0

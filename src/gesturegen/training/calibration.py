@@ -48,13 +48,13 @@ import numpy as np
 
 from ..audio.prosody import extract_prosody
 from ..defaults import GIBBS_STEPS
+from ..evaluation import metrics as M
+from ..evaluation.behaviour import LONG_PAUSE_S, REST_AFTER_S, pause_runs
+from ..evaluation.heldout import prosody_config
+from ..evaluation.quality import training_check, training_reference
+from ..evaluation.speech_only import pause_frames
 from ..generation.generate import generate_features
 from ..models.variance import VarianceScaling
-from . import metrics as M
-from .behaviour import LONG_PAUSE_S, REST_AFTER_S, pause_runs
-from .heldout import prosody_config
-from .quality import training_check, training_reference
-from .speech_only import pause_frames
 
 __all__ = ["EMPHASIS_SCALES", "CALIBRATION_SEEDS", "MAX_EXCESS_PCT", "MAX_VARIANCE_GAIN", "PAUSE_POSE_MIN_S",
            "PAUSE_PACES", "calibrate", "calibrate_emphasis", "calibrate_pause_pace", "calibrate_pause_pose",
