@@ -140,7 +140,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..defaults import default_model_path
     from ..generation import generate_many, generation_options
-    from ..generation.stages.frame_rate import at_frame_rate
+    from ..generation.stages import finish_stream
     from ..models import GestureModel
     from ..motion.formats import write_motion
     from ..render.video import render_video
@@ -189,7 +189,7 @@ def run(args: argparse.Namespace) -> int:
     if args.live:
         from ..generation import stream_motion
 
-        motions = [at_frame_rate(stream_motion(model, s, seed=args.seed, options=options), options.fps)
+        motions = [finish_stream(stream_motion(model, s, seed=args.seed, options=options), options.stages)
                    for s in args.speech]
     else:
         motions = generate_many(model, args.speech, seeds=[args.seed] * len(args.speech), options=options)

@@ -3,7 +3,8 @@
 
 Each stage is a module here holding its settings, its offline function and its live
 stepper (:class:`~.stage.Stage`); :data:`STAGES` is the only place that orders them, and
-:func:`run_offline` and :class:`LiveStages` the only code that applies them: offline for a
+:func:`run_offline`, :class:`LiveStages` and :func:`finish_stream` the only code that
+applies them: offline for a
 whole utterance (:func:`gesturegen.generation.generate`, many files, the cluster), live for a
 stream (:class:`gesturegen.generation.GestureStream`, ``gesturegen serve``). The command
 line's switches are made from the stages' :class:`~.stage.Switch` es.
@@ -23,7 +24,8 @@ from . import decode, emphasis, frame_rate, limit, merge, rest, retime, smoothin
 from .speech import LiveSpeech, SpeechTrack
 from .stage import Choice, Live, Offline, Stage, Switch
 
-__all__ = ["STAGES", "SWITCHES", "StageSettings", "stage_settings", "run_offline", "LiveStages", "stage_table"]
+__all__ = ["STAGES", "SWITCHES", "StageSettings", "stage_settings", "run_offline", "LiveStages", "finish_stream",
+           "stage_table"]
 
 STAGES: tuple[Stage, ...] = (
     variance.STAGE,      # the model's normalised features, widened to the style's spread
@@ -110,6 +112,17 @@ class LiveStages:
             if x.shape[0] or stepper.delay_frames:     # a stage that holds frames may release some
                 x = stepper.step(x)
         return x
+
+
+def finish_stream(motion, settings: StageSettings):
+    """A finished stream's motion (:func:`gesturegen.generation.stream_motion`) through the
+    stages a stream does not run (those without a live part: the output frame rate), as
+    ``gesturegen generate --live`` writes it."""
+    run = Offline(None, None)
+    for stage, value in settings.on():
+        if stage.live is None:
+            motion = stage.offline(value, motion, run)
+    return motion
 
 
 def stage_table() -> str:
