@@ -1,6 +1,8 @@
-"""Every relative link in the README, the changelog and docs/ points at a file of the
-repository, and every ``#anchor`` at a heading of the file it names (GitHub's rule: the
-heading in lower case, punctuation dropped, spaces as hyphens)."""
+"""The docs stay true to the repository: every relative link in the README, the changelog and
+docs/ points at a file of the repository, and every ``#anchor`` at a heading of the file it
+names (GitHub's rule: the heading in lower case, punctuation dropped, spaces as hyphens); and
+docs/design.md's package table lists every subpackage on the floors that
+tests/test_architecture.py checks."""
 
 from __future__ import annotations
 
@@ -46,3 +48,20 @@ def test_the_anchor_rule_on_known_headings():
     assert _anchor("`gesturegen serve`") == "gesturegen-serve"
     assert _anchor("Held-out quality: the model's own checks") == "held-out-quality-the-models-own-checks"
     assert _anchor("SMPL-X motion (BEAT2, AMASS)") == "smpl-x-motion-beat2-amass"
+
+
+def test_the_design_package_table_is_the_architecture_tests_floors():
+    from test_architecture import FLOORS, PACKAGE
+
+    text = (ROOT / "docs" / "design.md").read_text(encoding="utf-8")
+    layout = text[text.index("## Package layout"):]
+    rows = re.findall(r"^\| (\d+) \| ([^|]+) \|", layout, flags=re.M)
+    floors = tuple(
+        tuple("gesturegen" if unit == "the package root" else unit.strip("`")
+              for unit in (u.strip() for u in units.split(",")))
+        for _, units in rows
+    )
+    assert [int(n) for n, _ in rows] == list(range(len(rows)))
+    assert floors == FLOORS
+    subpackages = {p.parent.name for p in PACKAGE.glob("*/__init__.py")}
+    assert subpackages <= {unit for units in floors for unit in units}
