@@ -393,3 +393,81 @@ def test_the_data_setting_is_read_in_one_place():
 def test_the_path_rule_finds_places_outside_and_passes_the_rest(name, line, hit):
     found = _places_outside(name, line)
     assert [f.rsplit(": ", 1)[1] for f in found] == ([hit] if hit else [])
+
+
+# ---------------------------------------------------------------- the stages after the model
+STAGES_PACKAGE = "gesturegen.generation.stages"
+# the package's two shared modules: the Stage type and what the speech-driven stages read
+STAGE_SUPPORT = {f"{STAGES_PACKAGE}.stage", f"{STAGES_PACKAGE}.speech"}
+STAGE_MODULES = sorted(m for m in MODULES if m.startswith(STAGES_PACKAGE + ".") and m not in STAGE_SUPPORT)
+
+# what of a stage module other code may use, and why; a stage's settings types
+# (``...Config``, ``...Settings``) may be used anywhere
+USED_OUTSIDE = {
+    ("frame_rate", "at_frame_rate"): "evaluation resamples finished motion of another frame rate to measure it",
+    ("smoothing", "smooth_motion"): "the paper's smoothing as a library function, for anyone's motion",
+    ("smoothing", "wrist_acceleration"): "a measure (the smoothing's threshold), used by evaluation",
+    ("smoothing", "wrist_position_fn"): "the wrists' world positions, for the same measure",
+}
+
+
+def test_every_stage_module_holds_one_stage_whose_parts_live_there_and_the_list_holds_them_all():
+    import importlib
+
+    from gesturegen.generation.stages import STAGES
+
+    modules = [importlib.import_module(m) for m in STAGE_MODULES]
+    assert modules and all(isinstance(getattr(m, "STAGE", None), type(STAGES[0])) for m in modules)
+    assert sorted(id(m.STAGE) for m in modules) == sorted(id(s) for s in STAGES)     # each once, none else
+    assert len({s.name for s in STAGES}) == len(STAGES)
+    for m in modules:
+        parts = [m.STAGE.settings, m.STAGE.offline] + ([m.STAGE.live] if m.STAGE.live is not None else [])
+        assert {p.__module__ for p in parts} == {m.__name__}, m.__name__
+
+
+def test_a_stage_module_imports_no_other_stage_so_only_the_list_orders_them():
+    wrong = [f"{m}:{line}: {t}" for m in STAGE_MODULES for t, _, line, _, _ in IMPORTS[m]
+             if t == STAGES_PACKAGE or t in STAGE_MODULES]
+    assert wrong == []
+
+
+def _stage_uses_outside(imports: dict) -> list[str]:
+    wrong = []
+    for module, found in imports.items():
+        if module == STAGES_PACKAGE or module.startswith(STAGES_PACKAGE + "."):
+            continue
+        for target, name, line, _, _ in found:
+            if target not in STAGE_MODULES or name is None:
+                continue
+            short = target.rpartition(".")[2]
+            if (short, name) not in USED_OUTSIDE and not name.endswith(("Config", "Settings")):
+                wrong.append(f"{module}:{line}: {name} from {short}")
+    return wrong
+
+
+def test_no_stage_is_applied_outside_the_list():
+    # a stage's function imported elsewhere would apply it out of the list's order; the list's
+    # own runners (run_offline, LiveStages, finish_stream) are the only way in
+    assert _stage_uses_outside(IMPORTS) == []
+    calls = []
+    for module, path in MODULES.items():
+        if module == STAGES_PACKAGE:
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) \
+                    and node.func.attr in ("offline", "live") and module.startswith("gesturegen."):
+                calls.append(f"{module}:{node.lineno}: .{node.func.attr}(...)")
+    assert calls == []
+
+
+def test_the_stage_check_sees_a_stage_applied_elsewhere():
+    found = _parse("gesturegen.generation.generate",
+                   "from .stages.rest import blend_to_rest, RestConfig\nfrom .stages import run_offline\n")
+    assert _stage_uses_outside({"gesturegen.generation.generate": found}) == \
+        ["gesturegen.generation.generate:1: blend_to_rest from rest"]
+
+
+def test_the_design_docs_table_of_stages_is_the_list():
+    from gesturegen.generation.stages import stage_table
+
+    assert stage_table() in (ROOT / "docs" / "design.md").read_text(encoding="utf-8")
