@@ -16,8 +16,8 @@ from .config import CRBMConfig, FCRBMConfig, TrainConfig, load_config, parse_ove
 from .crbm import CRBM
 from .fcrbm import FCRBM
 from .hfcrbm import HFCRBM
-from .model import GestureModel
+from .model import GestureModel, StyleCalibration, StyleRecord
 from .train import train
 
-__all__ = ["CRBM", "FCRBM", "HFCRBM", "GestureModel", "train", "CRBMConfig", "FCRBMConfig",
-           "TrainConfig", "load_config", "parse_overrides"]
+__all__ = ["CRBM", "FCRBM", "HFCRBM", "GestureModel", "StyleCalibration", "StyleRecord", "train", "CRBMConfig",
+           "FCRBMConfig", "TrainConfig", "load_config", "parse_overrides"]

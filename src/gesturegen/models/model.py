@@ -24,10 +24,12 @@ models) are still read.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from types import MappingProxyType
 
 import numpy as np
 
@@ -62,6 +64,23 @@ _POOL_ARRAYS = ("correlations", "prosody", "pool_style")
 # capture's rate (GestureModel.output_fps).
 OUTPUT_FPS = 30.0
 
+
+
+@dataclass(frozen=True)
+class StyleCalibration:
+    """What training calibrated for one style of a model (:mod:`gesturegen.training.calibration`),
+    None where it calibrated nothing: the strength of its strokes (``emphasis_scale``,
+    ``EmphasisConfig.scale``), its pose-spread compensation (``variance_scaling``), the pace
+    of its pauses (``pause_pace``, ``RetimeConfig.slow``) and the pose its arms settle in
+    during long pauses (``pause_pose``, arm channels in degrees)."""
+
+    emphasis_scale: float | None = None
+    variance_scaling: VarianceScaling | None = None
+    pause_pace: float | None = None
+    pause_pose: np.ndarray | None = None
+
+    def is_empty(self) -> bool:
+        return all(getattr(self, f.name) is None for f in dataclasses.fields(self))
 
 
 @dataclass(frozen=True)
@@ -148,6 +167,11 @@ class GestureModel(ArmSpaceFields):
         motion in quiet frames (``RetimeConfig.slow``; its default for a style not listed),
         calibrated on the training speech
         (:func:`gesturegen.training.calibration.calibrate_pause_pace`).
+
+    The four calibrated maps are kept as one :class:`StyleCalibration` per style
+    (:attr:`calibration`; ``emphasis_scale``, ``variance_scaling``, ``pause_pose`` and
+    ``pause_pace`` are read-only views of it, changed through the ``with_*`` methods), and
+    generation reads a style only through :meth:`style_record`.
     """
 
     def __init__(self, stack: HFCRBM, *, fps: float, arm_space: ArmSpace, label_layout: LabelLayout,
@@ -198,11 +222,49 @@ class GestureModel(ArmSpaceFields):
         self.style_models: dict[str, GestureModel] = {}
         for sub in (style_models or {}).values():
             self._attach(sub)
-        self.emphasis_scale = self._checked_scales(emphasis_scale or {})
-        self.variance_scaling = self._checked_variance(variance_scaling or {})
+        # what training calibrated, one record per style (the four maps below are views of it)
+        self.calibration: dict[str, StyleCalibration] = {}
+        for field, values in (("emphasis_scale", self._checked_scales(emphasis_scale or {})),
+                              ("variance_scaling", self._checked_variance(variance_scaling or {})),
+                              ("pause_pose", self._checked_poses(pause_pose or {})),
+                              ("pause_pace", self._checked_paces(pause_pace or {}))):
+            self.calibration = self._calibrated(field, values)
         self.feature_range = self._checked_range(feature_range)
-        self.pause_pose = self._checked_poses(pause_pose or {})
-        self.pause_pace = self._checked_paces(pause_pace or {})
+
+    def _calibrated(self, field: str, values: Mapping[str, object]) -> dict[str, StyleCalibration]:
+        """This model's calibration with ``field`` of each style in ``values`` set (None: unset)."""
+        out = dict(self.calibration)
+        for style, v in values.items():
+            rec = dataclasses.replace(out.get(style, StyleCalibration()), **{field: v})
+            if rec.is_empty():
+                out.pop(style, None)
+            else:
+                out[style] = rec
+        return out
+
+    def _calibrated_map(self, field: str) -> Mapping:
+        return MappingProxyType({st: getattr(c, field) for st, c in self.calibration.items()
+                                 if getattr(c, field) is not None})
+
+    @property
+    def emphasis_scale(self) -> Mapping[str, float]:
+        """The styles' emphasis strengths, where calibrated (a read-only view of :attr:`calibration`)."""
+        return self._calibrated_map("emphasis_scale")
+
+    @property
+    def variance_scaling(self) -> Mapping[str, VarianceScaling]:
+        """The styles' pose-spread compensations, where calibrated (read-only)."""
+        return self._calibrated_map("variance_scaling")
+
+    @property
+    def pause_pace(self) -> Mapping[str, float]:
+        """The styles' pause paces, where calibrated (read-only)."""
+        return self._calibrated_map("pause_pace")
+
+    @property
+    def pause_pose(self) -> Mapping[str, np.ndarray]:
+        """The styles' own pause poses, where calibrated (read-only)."""
+        return self._calibrated_map("pause_pose")
 
     @classmethod
     def from_corpus(cls, stack: HFCRBM, corpus, *, train_config: dict | None = None,
@@ -316,7 +378,7 @@ class GestureModel(ArmSpaceFields):
         The copy shares this model's arrays. ConfigError for an unknown style or a scale that
         is not a positive number."""
         out = copy.copy(self)
-        out.emphasis_scale = {**self.emphasis_scale, **self._checked_scales(scales)}
+        out.calibration = self._calibrated("emphasis_scale", self._checked_scales(scales))
         return out
 
     def with_variance_scaling(self, scalings: Mapping[str, VarianceScaling | None]) -> GestureModel:
@@ -325,8 +387,9 @@ class GestureModel(ArmSpaceFields):
         the other styles keeping theirs. The copy shares this model's arrays. ConfigError for
         an unknown style or a scaling of another number of features."""
         out = copy.copy(self)
-        merged = {**self.variance_scaling, **dict(scalings)}
-        out.variance_scaling = self._checked_variance({k: v for k, v in merged.items() if v is not None})
+        scalings = dict(scalings)
+        checked = self._checked_variance({k: v for k, v in scalings.items() if v is not None})
+        out.calibration = self._calibrated("variance_scaling", {**{k: None for k in scalings}, **checked})
         return out
 
     def with_feature_range(self, bounds: FeatureRange | None) -> GestureModel:
@@ -341,8 +404,9 @@ class GestureModel(ArmSpaceFields):
         during that style's pauses (None: the shared rest pose again), the other styles keeping
         theirs. ConfigError for an unknown style or a pose of another number of channels."""
         out = copy.copy(self)
-        merged = {**self.pause_pose, **dict(poses)}
-        out.pause_pose = self._checked_poses({k: v for k, v in merged.items() if v is not None})
+        poses = dict(poses)
+        checked = self._checked_poses({k: v for k, v in poses.items() if v is not None})
+        out.calibration = self._calibrated("pause_pose", {**{k: None for k in poses}, **checked})
         return out
 
     def with_pause_pace(self, paces: Mapping[str, float]) -> GestureModel:
@@ -350,7 +414,7 @@ class GestureModel(ArmSpaceFields):
         real time in quiet frames, the other styles keeping theirs. ConfigError for an unknown
         style or a pace outside (0, 1]."""
         out = copy.copy(self)
-        out.pause_pace = {**self.pause_pace, **self._checked_paces(paces)}
+        out.calibration = self._calibrated("pause_pace", self._checked_paces(paces))
         return out
 
     def _checked_paces(self, paces: Mapping[str, float]) -> dict[str, float]:
@@ -362,12 +426,12 @@ class GestureModel(ArmSpaceFields):
         ConfigError naming ``option`` and the model's styles for an unknown style."""
         style = self.resolve_style(style, option=option)
         m = self.style_models.get(style, self)
+        c = m.calibration.get(style, StyleCalibration())
         rest = None
         if m.arm_space.has_rest:
-            own = m.pause_pose.get(style)
-            rest = own if own is not None else m.arm_space.rest_arms
-        return StyleRecord(style, m, m.emphasis_scale.get(style, 1.0), m.variance_scaling.get(style),
-                           m.pause_pace.get(style), rest)
+            rest = c.pause_pose if c.pause_pose is not None else m.arm_space.rest_arms
+        return StyleRecord(style, m, 1.0 if c.emphasis_scale is None else c.emphasis_scale, c.variance_scaling,
+                           c.pause_pace, rest)
 
     def rest_pose(self, style: str | None = None) -> np.ndarray | None:
         """The pose (arm channels, degrees) ``style``'s arms come to in pauses: its own pause
@@ -551,7 +615,7 @@ class GestureModel(ArmSpaceFields):
             "styles": list(self.styles), "default_style": self.default_style,
             "corpus_config": self.corpus_config,
             "corpus_summary": self.corpus_summary, "train_config": self.train_config,
-            "training": self.training, "emphasis_scale": self.emphasis_scale,
+            "training": self.training, "emphasis_scale": dict(self.emphasis_scale),
             "variance_scaling": {st: v.to_dict() for st, v in sorted(self.variance_scaling.items())},
             "feature_range": None if self.feature_range is None else self.feature_range.to_dict(),
             "pause_pose": {st: [float(x) for x in v] for st, v in sorted(self.pause_pose.items())},
