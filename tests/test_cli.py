@@ -13,7 +13,8 @@ CLI_DIR = Path(cli.__file__).parent
 
 
 def test_every_command_module_is_registered_and_every_command_has_a_module():
-    modules = {p.stem for p in CLI_DIR.glob("*.py") if p.stem != "__init__"}
+    # a module whose name starts with "_" is a helper of the commands (their shared switches)
+    modules = {p.stem for p in CLI_DIR.glob("*.py") if not p.stem.startswith("_")}
     assert set(cli.COMMANDS) == modules
 
 

@@ -105,7 +105,7 @@ def test_every_command_that_generates_offers_the_lists_switches(command):
 
 def test_the_switches_parse_to_the_stages_values():
     args = build_parser().parse_args(["generate", "a.wav", "-o", "a.bvh", "--no-rest", "--paper-smoothing"])
-    from gesturegen.cli.switches import stage_switches
+    from gesturegen.cli._switches import stage_switches
 
     got = stage_switches(args)
     assert got == {"variance": True, "retime": True, "emphasis": True, "limit": True, "rest": False,

@@ -10,7 +10,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 from ..errors import ConfigError
-from .switches import add_stage_switches, stage_switches
+from ._switches import add_stage_switches, stage_switches
 
 
 def register(sub) -> None:

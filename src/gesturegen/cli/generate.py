@@ -10,7 +10,7 @@ from pathlib import Path
 from ..defaults import GIBBS_STEPS
 from ..errors import ConfigError
 from .retarget import add_target_options, retargeting_from_args
-from .switches import add_stage_switches, stage_switches
+from ._switches import add_stage_switches, stage_switches
 
 MOTION_SUFFIXES = (".bvh", ".glb", ".gltf", ".vrma")   # gesturegen.motion.formats (not imported: --help stays fast)
 
