@@ -9,8 +9,8 @@ from pathlib import Path
 
 from ..defaults import GIBBS_STEPS
 from ..errors import ConfigError
-from .retarget import add_target_options, retargeting_from_args
 from ._switches import add_stage_switches, stage_switches
+from .retarget import add_target_options, retargeting_from_args
 
 MOTION_SUFFIXES = (".bvh", ".glb", ".gltf", ".vrma")   # gesturegen.motion.formats (not imported: --help stays fast)
 
