@@ -55,6 +55,7 @@ def test_the_design_package_table_is_the_architecture_tests_floors():
 
     text = (ROOT / "docs" / "design.md").read_text(encoding="utf-8")
     layout = text[text.index("## Package layout"):]
+    layout = layout[:layout.index("\n## ", 1)]           # that section only: other tables have numbered rows
     rows = re.findall(r"^\| (\d+) \| ([^|]+) \|", layout, flags=re.M)
     floors = tuple(
         tuple("gesturegen" if unit == "the package root" else unit.strip("`")
