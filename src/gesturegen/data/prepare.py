@@ -42,7 +42,7 @@ import re
 import sys
 import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -312,76 +312,165 @@ def build_corpus(data, *, motion_only=(), takes=None, segments: str = "gesture",
     """
     _check_options(fps, threshold_cm, labels_path, min_segment_s, holdout_s, segments)
     _check_arm_options(representation, arm_pattern, wrist_joints)
-    fps, wrist_joints = float(fps), tuple(wrist_joints)
-    prosody = ProsodyConfig() if prosody is None else prosody
-    labels = read_intervals(labels_path, labelled=True) if labels_path is not None else None
-    excluded = read_intervals(exclude_path, labelled=False) if exclude_path is not None else []
+    opts = _Options(segments=segments, fps=float(fps), threshold_cm=threshold_cm, labels_path=labels_path,
+                    exclude_path=exclude_path, arm_pattern=arm_pattern, wrist_joints=tuple(wrist_joints),
+                    min_segment_s=min_segment_s, holdout_s=holdout_s, holdout_files=holdout_files,
+                    prosody=ProsodyConfig() if prosody is None else prosody, representation=representation)
+    src = _find_sources(data, motion_only, takes, opts)
+    rig = _training_rig(src.found, skeleton)
+    arm_pattern, wrist_joints = arm_defaults(rig.target, opts.arm_pattern, opts.wrist_joints)
+    opts = replace(opts, arm_pattern=arm_pattern, wrist_joints=wrist_joints)
+    loaded = _load_all(src.first, src.found, rig.target, fps=opts.fps, prosody=opts.prosody,
+                       arm_pattern=arm_pattern, wrist_joints=wrist_joints, holdout_s=holdout_s,
+                       holdout_files=holdout_files, progress=progress, read=rig.read)
+    train_ok = _train_masks(loaded, src.excluded, exclude_path=exclude_path, fps=opts.fps)
+    heights = [max_wrist_height(r.wrists, up_axis=UP_AXIS) for r in loaded]
+    kept = _training_spans(src, loaded, heights, train_ok, opts)
+    stats = _arm_statistics(src.first, loaded, kept.spans, arm_pattern=arm_pattern,
+                            representation=representation, fps=opts.fps)
+    rest_arms, rest_height = _rest_pose(loaded, heights, train_ok, stats, fps=opts.fps)
+    styles = sorted({r.take.style for r, sp in zip(loaded, kept.spans) if r.take.paired and len(sp)})
+    layout = LabelLayout(label_window(opts.fps), styles=tuple(styles))
+    segs, recordings = _segments(loaded, kept.spans, stats, layout=layout, fps=opts.fps)
+    arm_space = ArmSpace(skeleton=rig.target, channel_index=stats.channel_index, neutral_pose=stats.neutral,
+                         mean=stats.mean, std=stats.std, representation=representation,
+                         wrist_joints=(wrist_joints[0], wrist_joints[1]), max_wrist_accel=float(stats.accel.max()),
+                         rest_arms=rest_arms, rest_height=rest_height)
+    config = {**_input_config(opts, src, rig, loaded), **_arm_config(opts, rig, stats),
+              **_segment_config(opts, loaded, kept, layout, stats)}
+    return Corpus(fps=opts.fps, arm_space=arm_space, label_layout=layout, segments=segs, recordings=recordings,
+                  config=config)
+
+
+@dataclass(frozen=True, eq=False)
+class _Options:
+    """:func:`build_corpus`'s options once checked (``fps`` a float, ``wrist_joints`` a tuple)."""
+
+    segments: str
+    fps: float
+    threshold_cm: float | None
+    labels_path: object
+    exclude_path: object
+    arm_pattern: str
+    wrist_joints: tuple[str, str]
+    min_segment_s: float
+    holdout_s: float
+    holdout_files: tuple[str, ...]
+    prosody: ProsodyConfig
+    representation: str
+
+
+@dataclass(frozen=True, eq=False)
+class _Sources:
+    """What the inputs hold: the paths given, the take map, the takes found and the interval files."""
+
+    inputs: list
+    motion_only: list
+    first: Path               # the first input (or ``data``), named in errors about the whole corpus
+    take_map: TakeMap
+    found: list[Take]
+    labels: list[Interval] | None
+    excluded: list[Interval]
+
+
+@dataclass(frozen=True, eq=False)
+class _Rig:
+    """The training skeleton, where it comes from, and the motion read to find it (by take name)."""
+
+    target: Skeleton
+    source: str
+    read: dict
+
+
+@dataclass(frozen=True, eq=False)
+class _Kept:
+    """What trains: the gesture threshold (None for whole takes), how it was found, the spans per take."""
+
+    threshold: float | None
+    method: str
+    spans: list[np.ndarray]
+
+
+def _find_sources(data, motion_only, takes, opts: _Options) -> _Sources:
+    """Read the interval files and the take map, find the takes and check the names they give."""
+    labels = read_intervals(opts.labels_path, labelled=True) if opts.labels_path is not None else None
+    excluded = read_intervals(opts.exclude_path, labelled=False) if opts.exclude_path is not None else []
     take_map = _take_map(takes)
     inputs = [data] if isinstance(data, (str, os.PathLike)) else list(data)
     motion_only = [motion_only] if isinstance(motion_only, (str, os.PathLike)) else list(motion_only)
     first = Path(inputs[0]) if inputs else Path("data")
     found = find_takes(inputs, motion_only=motion_only, take_map=take_map)
-    _check_names(found, holdout_files=holdout_files, labels=labels, labels_path=labels_path,
-                 excluded=excluded, exclude_path=exclude_path)
+    _check_names(found, holdout_files=opts.holdout_files, labels=labels, labels_path=opts.labels_path,
+                 excluded=excluded, exclude_path=opts.exclude_path)
+    return _Sources(inputs=inputs, motion_only=motion_only, first=first, take_map=take_map, found=found,
+                    labels=labels, excluded=excluded)
 
+
+def _training_rig(found: list[Take], skeleton) -> _Rig:
+    """The training skeleton: ``skeleton`` as given, or the first BVH take's (read once, here)."""
     first_bvh = next((t for t in found if not t.smplx), None)
     first_motion = None if first_bvh is None or skeleton is not None else read_source_motion(first_bvh.bvh)
-    target, skeleton_source = training_skeleton(skeleton, first_bvh=first_motion,
-                                                first_name=None if first_bvh is None else first_bvh.name)
-    arm_pattern, wrist_joints = arm_defaults(target, arm_pattern, wrist_joints)
-    loaded = _load_all(first, found, target, fps=fps, prosody=prosody, arm_pattern=arm_pattern,
-                       wrist_joints=wrist_joints, holdout_s=holdout_s, holdout_files=holdout_files,
-                       progress=progress, read={first_bvh.name: first_motion} if first_motion else {})
-    train_ok = _train_masks(loaded, excluded, exclude_path=exclude_path, fps=fps)
-    heights = [max_wrist_height(r.wrists, up_axis=UP_AXIS) for r in loaded]
-    if segments == "gesture":
-        threshold, method = _threshold(loaded, heights, train_ok, threshold_cm=threshold_cm, labels=labels,
-                                       labels_path=labels_path, fps=fps)
-        spans = _gesture_spans(first, loaded, heights, train_ok, threshold=threshold, method=method,
-                               min_segment_s=min_segment_s, fps=fps)
+    target, source = training_skeleton(skeleton, first_bvh=first_motion,
+                                       first_name=None if first_bvh is None else first_bvh.name)
+    return _Rig(target=target, source=source, read={first_bvh.name: first_motion} if first_motion else {})
+
+
+def _training_spans(src: _Sources, loaded: list[_Loaded], heights, train_ok, opts: _Options) -> _Kept:
+    """The frames that train: gesture runs above the threshold, or every training frame."""
+    if opts.segments == "gesture":
+        threshold, method = _threshold(loaded, heights, train_ok, threshold_cm=opts.threshold_cm,
+                                       labels=src.labels, labels_path=opts.labels_path, fps=opts.fps)
+        spans = _gesture_spans(src.first, loaded, heights, train_ok, threshold=threshold, method=method,
+                               min_segment_s=opts.min_segment_s, fps=opts.fps)
     else:
         threshold, method = None, "none (whole takes)"
-        spans = _whole_spans(first, loaded, train_ok)
-    stats = _arm_statistics(first, loaded, spans, arm_pattern=arm_pattern, representation=representation,
-                            fps=fps)
-    rest_arms, rest_height = _rest_pose(loaded, heights, train_ok, stats, fps=fps)
-    styles = sorted({r.take.style for r, sp in zip(loaded, spans) if r.take.paired and len(sp)})
-    layout = LabelLayout(label_window(fps), styles=tuple(styles))
-    segs, recordings = _segments(loaded, spans, stats, layout=layout, fps=fps)
+        spans = _whole_spans(src.first, loaded, train_ok)
+    return _Kept(threshold=threshold, method=method, spans=spans)
 
-    n_kept = int(sum(b - a for sp in spans for a, b in sp))
-    n_paired = int(sum(b - a for r, sp in zip(loaded, spans) if r.take.paired for a, b in sp))
-    skeleton = target
-    arm_space = ArmSpace(skeleton=skeleton, channel_index=stats.channel_index, neutral_pose=stats.neutral,
-                         mean=stats.mean, std=stats.std, representation=representation,
-                         wrist_joints=(wrist_joints[0], wrist_joints[1]), max_wrist_accel=float(stats.accel.max()),
-                         rest_arms=rest_arms, rest_height=rest_height)
-    config = {
+
+def _input_config(opts: _Options, src: _Sources, rig: _Rig, loaded: list[_Loaded]) -> dict:
+    """The corpus config's first part: what was read, at which rates, onto which skeleton."""
+    return {
         "gesturegen_version": __version__,
-        "fps": fps,
-        "inputs": [str(Path(p).resolve()) for p in inputs],
-        "motion_only_inputs": [str(Path(p).resolve()) for p in motion_only],
-        "take_map": take_map.path if take_map.path is None else str(Path(take_map.path).resolve()),
+        "fps": opts.fps,
+        "inputs": [str(Path(p).resolve()) for p in src.inputs],
+        "motion_only_inputs": [str(Path(p).resolve()) for p in src.motion_only],
+        "take_map": src.take_map.path if src.take_map.path is None else str(Path(src.take_map.path).resolve()),
         "source_fps": {r.name: float(r.src_fps) for r in loaded},
-        "skeleton": skeleton_source,
-        "retargeted": [r.name for r in loaded if r.take.smplx and not same_skeleton(smplx_skeleton(), target)],
-        "prosody": prosody.to_dict(),
-        "representation": representation,
+        "skeleton": rig.source,
+        "retargeted": [r.name for r in loaded if r.take.smplx and not same_skeleton(smplx_skeleton(), rig.target)],
+        "prosody": opts.prosody.to_dict(),
+        "representation": opts.representation,
+    }
+
+
+def _arm_config(opts: _Options, rig: _Rig, stats: _ArmStatistics) -> dict:
+    """The corpus config's arm part: the features, the arm joints and channels, the wrists."""
+    return {
         "feature_names": stats.codec.feature_names,
-        "arm_pattern": arm_pattern,
-        "arm_joints": arm_joints(skeleton, pattern=arm_pattern),
+        "arm_pattern": opts.arm_pattern,
+        "arm_joints": arm_joints(rig.target, pattern=opts.arm_pattern),
         "dropped_channels": stats.dropped,
-        "wrist_joints": list(wrist_joints),
-        "segments": segments,
-        "min_segment_s": float(min_segment_s),
-        "holdout_s": float(holdout_s),
-        "holdout_files": list(holdout_files),
-        "threshold_cm": None if threshold is None else float(threshold),
-        "threshold_method": method,
-        "labels_file": None if labels_path is None else str(Path(labels_path).resolve()),
-        "exclude_file": None if exclude_path is None else str(Path(exclude_path).resolve()),
+        "wrist_joints": list(opts.wrist_joints),
+    }
+
+
+def _segment_config(opts: _Options, loaded: list[_Loaded], kept: _Kept, layout: LabelLayout,
+                    stats: _ArmStatistics) -> dict:
+    """The corpus config's last part: what trains, what is held out, the labels and the motion signals."""
+    n_kept = int(sum(b - a for sp in kept.spans for a, b in sp))
+    n_paired = int(sum(b - a for r, sp in zip(loaded, kept.spans) if r.take.paired for a, b in sp))
+    return {
+        "segments": opts.segments,
+        "min_segment_s": float(opts.min_segment_s),
+        "holdout_s": float(opts.holdout_s),
+        "holdout_files": list(opts.holdout_files),
+        "threshold_cm": None if kept.threshold is None else float(kept.threshold),
+        "threshold_method": kept.method,
+        "labels_file": None if opts.labels_path is None else str(Path(opts.labels_path).resolve()),
+        "exclude_file": None if opts.exclude_path is None else str(Path(opts.exclude_path).resolve()),
         "frames_kept": n_kept,
-        "seconds_kept": n_kept / fps,
+        "seconds_kept": n_kept / opts.fps,
         "paired_frames_kept": n_paired,
         "styles": list(layout.styles),
         "label_columns": {"pitch_window": layout.span, "intensity_window": layout.span,
@@ -394,8 +483,6 @@ def build_corpus(data, *, motion_only=(), takes=None, segments: str = "gesture",
         "wrist_accel_p99": float(np.percentile(stats.accel, 99)),
         "std_floor": STD_FLOOR,
     }
-    return Corpus(fps=fps, arm_space=arm_space, label_layout=layout, segments=segs, recordings=recordings,
-                  config=config)
 
 
 def _check_arm_options(representation, arm_pattern, wrist_joints) -> None:
