@@ -35,6 +35,8 @@ mean distance a frame's value must move to turn one distribution into the other.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.stats import wasserstein_distance
 
@@ -110,109 +112,171 @@ def holdout_quality(corpus, model, *, seeds=(0, 1, 2), gibbs_steps: int = GIBBS_
     them) and ``takes`` (per held-out take: its ``recording``, ``style``, ``long_pauses``,
     ``reference`` and ``seeds`` rows of the same form).
     """
-    fps = float(corpus.fps)
     if stretches is None:
         stretches, _ = heldout_stretches(corpus, None, seed=0, gibbs_steps=gibbs_steps, progress=False)
-    kws = [metric_bins([st], fps) for st in stretches]              # each take's own bins
-    refs = [reference_histograms(st["positions"]["original"], **kw) for st, kw in zip(stretches, kws)]
-    holdout = corpus.holdout_segments()
-    bounds = training_range(corpus)
-    has_head = HEAD_JOINT in corpus.skeleton.names
-
-    def above_head(pos: np.ndarray, head: np.ndarray | None) -> dict:
-        if head is None:                 # a skeleton without a joint of that name: not measured
-            return {}
-        return {"above_head_pct": 100 * above_head_share(pos, head[:pos.shape[0]])}
-
-    def range_check(features: np.ndarray) -> dict:
-        excess = range_excess(features, bounds)
-        return {"out_of_range_pct": float(100 * np.mean(excess > 0)),
-                "max_excess_pct": float(100 * max(excess.max(), 0.0))}
-
-    rest_height = corpus.arm_space.rest_height
-    pauses = [pause_frames(st["pitch_hz"], st["intensity_db"], fps=fps) for st in stretches]
-
-    def measure(pos, k: int, n: int) -> dict:
-        st, kw = stretches[k], kws[k]
-        ref = refs[k] if n == st["n_frames"] else reference_histograms(st["positions"]["original"][:n], **kw)
-        return dict(_row(clip_metrics(pos, ref, st["intensity_db"][:n], noise_floor_db=st["noise_floor_db"], **kw)),
-                    **pause_behaviour(pos, pauses[k][:n], fps=fps, rest_height=rest_height),
-                    **hand_distributions(pos, st["positions"]["original"][:n]))
-
-    def mean(rows: list[dict]) -> dict:
-        return {name: _mean_of(r[name] for r in rows) for name in rows[0]}
-
+    held = _HeldOut.of(corpus, stretches)
     takes = [{"recording": st["recording"], "style": st.get("style"), "reference": {}, "seeds": []}
              for st in stretches]
-    reference = {}
-    for c in REFERENCE_CONDITIONS:
-        rows = []
-        for k, st in enumerate(stretches):
-            if c in st["positions"]:
-                rows.append(dict(measure(st["positions"][c], k, st["n_frames"]),
-                                 **above_head(st["positions"][c], (st.get("head_positions") or {}).get(c))))
-                takes[k]["reference"][c] = dict(rows[-1])
-        if rows:
-            reference[c] = mean(rows)
-    for k, st in enumerate(stretches):
-        takes[k]["long_pauses"] = len(BH.pause_runs(pauses[k], fps=fps, min_s=BH.LONG_PAUSE_S))
-        found = _elsewhere_summary(st, lambda pos, head, k=k, n=st["n_frames"]: dict(measure(pos, k, n),
-                                                                                     **above_head(pos, head)),
-                                   fps, rest_height)
-        if found:
-            takes[k]["reference"]["elsewhere"] = found
-    if takes and all("elsewhere" in t["reference"] for t in takes):
-        found = [t["reference"]["elsewhere"] for t in takes]
-        common = [name for name in found[0]["median"] if all(name in f["median"] for f in found)]
-        reference["elsewhere"] = {part: mean([{name: f[part][name] for name in common} for f in found])
-                                  for part in ("median", "min", "max")}
-        reference["elsewhere"].update(windows=int(sum(f["windows"] for f in found)), frames=found[0]["frames"])
-    # the real held-out motion against the same training range: how far people themselves go
-    reference["original"].update(range_check(np.concatenate([s.motion for s in holdout])))
-    for k, t in enumerate(takes):
-        t["reference"]["original"].update(range_check(holdout[k].motion))
-
-    per_seed = []
-    # the range check is in the corpus's arm features (those of its training range), whatever the
-    # model's own representation (a model measured beside another may use Euler channels)
-    space = corpus.arm_space
-    cols = np.asarray(space.channel_index)
-    generate = generator_for(model)
-    threshold = float(corpus.max_wrist_accel)       # the training motion's, at the rate measured here
-    for seed in seeds:
-        rows, arms_all, acc_max = [], [], 0.0
-        for k, st in enumerate(stretches):
-            audio, sr = st["audio"]
-            made = st.get("made")
-            options, _ = style_options(model, st.get("style"))
-            if (made is not None and made["seed"] == int(seed) + k and made["gibbs_steps"] == gibbs_steps
-                    and smooth is True and isinstance(correlation, (str, float))
-                    and made.get("correlation") == correlation and made.get("style") == options.get("style")):
-                gen = Motion(corpus.skeleton, made["values"], 1.0 / fps)      # evaluate's own call, same settings
-            else:
-                gen = generate(audio, sr=sr, seed=int(seed) + k, gibbs_steps=gibbs_steps,
-                               smooth=smooth, correlation=correlation, **options)
-                if abs(gen.fps - fps) > 1e-6 * fps:
-                    gen = at_frame_rate(gen, fps)     # a model of another frame rate, as it writes here
-            n = min(gen.n_frames, st["n_frames"])
-            pos = M.wrist_positions(gen, corpus.wrist_joints)[:n]
-            head = joint_positions(corpus.skeleton, gen.values[:n], [HEAD_JOINT])[:, 0] if has_head else None
-            rows.append(dict(measure(pos, k, n), **above_head(pos, head)))
-            arms = range_features(space.codec, gen.values[:n][:, cols], *bounds)     # as the range limit reads them
-            arms_all.append(arms)
-            acc = float(wrist_acceleration(pos, fps=fps).max())
-            acc_max = max(acc_max, acc)
-            takes[k]["seeds"].append(dict(rows[-1], seed=int(seed), **range_check(arms),
-                                          max_accel_ratio=acc / threshold))
-        row = mean(rows)
-        row.update(seed=int(seed), **range_check(np.concatenate(arms_all)),
-                   max_accel_ratio=acc_max / threshold)
-        per_seed.append(row)
+    reference = _reference_rows(held, takes)
+    _elsewhere_rows(held, takes, reference)
+    _original_range(held, corpus.holdout_segments(), reference, takes)
+    made = _Generator(model=model, generate=generator_for(model), skeleton=corpus.skeleton,
+                      gibbs_steps=gibbs_steps, smooth=smooth, correlation=correlation)
+    per_seed = [_seed_row(held, corpus, made, seed, takes) for seed in seeds]
     return {"reference": reference, "seeds": per_seed, "takes": takes, "gibbs_steps": int(gibbs_steps),
             "smooth": smooth if smooth == "paper" else bool(smooth),
             "correlation": correlation if isinstance(correlation, str) else float(correlation),
             "synchrony": "intensity clipped at each held-out take's noise floor (2nd percentile of its frames "
                          "above 0 dB) against the summed wrist speed, best lag within ±0.5 s"}
+
+
+def _above_head(pos: np.ndarray, head: np.ndarray | None) -> dict:
+    """``above_head_pct`` of wrist positions ``pos`` under ``head``; nothing without a head joint."""
+    if head is None:                 # a skeleton without a joint of that name: not measured
+        return {}
+    return {"above_head_pct": 100 * above_head_share(pos, head[:pos.shape[0]])}
+
+
+def _mean(rows: list[dict]) -> dict:
+    """Per measure of the first row, the mean of its finite values over ``rows``."""
+    return {name: _mean_of(r[name] for r in rows) for name in rows[0]}
+
+
+@dataclass(frozen=True, eq=False)
+class _HeldOut:
+    """The held-out stretches and what measuring motion against them needs."""
+
+    stretches: list[dict]
+    kws: list[dict]                  # each take's own histogram bins (metric_bins)
+    refs: list                       # each take's original's reference histograms
+    pauses: list[np.ndarray]         # each take's pause frames
+    bounds: tuple[np.ndarray, np.ndarray]    # the training range of the corpus's arm features
+    fps: float
+    rest_height: float | None
+
+    @classmethod
+    def of(cls, corpus, stretches: list[dict]) -> _HeldOut:
+        """The bins, histograms and pauses of ``corpus``'s held-out ``stretches``."""
+        fps = float(corpus.fps)
+        kws = [metric_bins([st], fps) for st in stretches]              # each take's own bins
+        refs = [reference_histograms(st["positions"]["original"], **kw) for st, kw in zip(stretches, kws)]
+        bounds = training_range(corpus)
+        pauses = [pause_frames(st["pitch_hz"], st["intensity_db"], fps=fps) for st in stretches]
+        return cls(stretches=stretches, kws=kws, refs=refs, pauses=pauses, bounds=bounds, fps=fps,
+                   rest_height=corpus.arm_space.rest_height)
+
+    def measure(self, pos, k: int, n: int) -> dict:
+        """The measures of wrist positions ``pos`` against the first ``n`` frames of take ``k``."""
+        st, kw = self.stretches[k], self.kws[k]
+        ref = self.refs[k] if n == st["n_frames"] else reference_histograms(st["positions"]["original"][:n], **kw)
+        return dict(_row(clip_metrics(pos, ref, st["intensity_db"][:n], noise_floor_db=st["noise_floor_db"], **kw)),
+                    **pause_behaviour(pos, self.pauses[k][:n], fps=self.fps, rest_height=self.rest_height),
+                    **hand_distributions(pos, st["positions"]["original"][:n]))
+
+    def measure_hands(self, pos, head, k: int, n: int) -> dict:
+        """:meth:`measure`, and where the hands are against the head positions ``head``."""
+        return dict(self.measure(pos, k, n), **_above_head(pos, head))
+
+    def range_check(self, features: np.ndarray) -> dict:
+        """How far arm ``features`` go outside the training range."""
+        excess = range_excess(features, self.bounds)
+        return {"out_of_range_pct": float(100 * np.mean(excess > 0)),
+                "max_excess_pct": float(100 * max(excess.max(), 0.0))}
+
+
+def _reference_rows(held: _HeldOut, takes: list[dict]) -> dict:
+    """Each reference condition measured per take (into ``takes``) and averaged over the takes."""
+    reference = {}
+    for c in REFERENCE_CONDITIONS:
+        rows = []
+        for k, st in enumerate(held.stretches):
+            if c in st["positions"]:
+                rows.append(held.measure_hands(st["positions"][c], (st.get("head_positions") or {}).get(c),
+                                               k, st["n_frames"]))
+                takes[k]["reference"][c] = dict(rows[-1])
+        if rows:
+            reference[c] = _mean(rows)
+    return reference
+
+
+def _elsewhere_rows(held: _HeldOut, takes: list[dict], reference: dict) -> None:
+    """Each take's long pauses and the person elsewhere on it; their summary over the takes when
+    every take has one."""
+    fps = held.fps
+    for k, st in enumerate(held.stretches):
+        takes[k]["long_pauses"] = len(BH.pause_runs(held.pauses[k], fps=fps, min_s=BH.LONG_PAUSE_S))
+        found = _elsewhere_summary(st, lambda pos, head, k=k, n=st["n_frames"]: held.measure_hands(pos, head, k, n),
+                                   fps, held.rest_height)
+        if found:
+            takes[k]["reference"]["elsewhere"] = found
+    if takes and all("elsewhere" in t["reference"] for t in takes):
+        found = [t["reference"]["elsewhere"] for t in takes]
+        common = [name for name in found[0]["median"] if all(name in f["median"] for f in found)]
+        reference["elsewhere"] = {part: _mean([{name: f[part][name] for name in common} for f in found])
+                                  for part in ("median", "min", "max")}
+        reference["elsewhere"].update(windows=int(sum(f["windows"] for f in found)), frames=found[0]["frames"])
+
+
+def _original_range(held: _HeldOut, holdout: list, reference: dict, takes: list[dict]) -> None:
+    """The real held-out motion against the same training range: how far people themselves go."""
+    reference["original"].update(held.range_check(np.concatenate([s.motion for s in holdout])))
+    for k, t in enumerate(takes):
+        t["reference"]["original"].update(held.range_check(holdout[k].motion))
+
+
+@dataclass(frozen=True, eq=False)
+class _Generator:
+    """How the motion of each seed is made: the model's generate with the settings measured."""
+
+    model: object
+    generate: object                 # generator_for(model)
+    skeleton: object                 # the corpus's
+    gibbs_steps: int
+    smooth: object
+    correlation: object
+
+    def motion(self, st: dict, k: int, seed, fps: float) -> Motion:
+        """Stretch ``k``'s motion for ``seed``: the one evaluate made with the same settings, else generated."""
+        audio, sr = st["audio"]
+        made = st.get("made")
+        options, _ = style_options(self.model, st.get("style"))
+        if (made is not None and made["seed"] == int(seed) + k and made["gibbs_steps"] == self.gibbs_steps
+                and self.smooth is True and isinstance(self.correlation, (str, float))
+                and made.get("correlation") == self.correlation and made.get("style") == options.get("style")):
+            return Motion(self.skeleton, made["values"], 1.0 / fps)      # evaluate's own call, same settings
+        gen = self.generate(audio, sr=sr, seed=int(seed) + k, gibbs_steps=self.gibbs_steps,
+                            smooth=self.smooth, correlation=self.correlation, **options)
+        if abs(gen.fps - fps) > 1e-6 * fps:
+            gen = at_frame_rate(gen, fps)     # a model of another frame rate, as it writes here
+        return gen
+
+
+def _seed_row(held: _HeldOut, corpus, made: _Generator, seed, takes: list[dict]) -> dict:
+    """One seed: every take's motion made and measured (into its take's ``seeds``), then averaged."""
+    fps = held.fps
+    # the range check is in the corpus's arm features (those of its training range), whatever the
+    # model's own representation (a model measured beside another may use Euler channels)
+    space = corpus.arm_space
+    cols = np.asarray(space.channel_index)
+    has_head = HEAD_JOINT in corpus.skeleton.names
+    threshold = float(corpus.max_wrist_accel)       # the training motion's, at the rate measured here
+    rows, arms_all, acc_max = [], [], 0.0
+    for k, st in enumerate(held.stretches):
+        gen = made.motion(st, k, seed, fps)
+        n = min(gen.n_frames, st["n_frames"])
+        pos = M.wrist_positions(gen, corpus.wrist_joints)[:n]
+        head = joint_positions(corpus.skeleton, gen.values[:n], [HEAD_JOINT])[:, 0] if has_head else None
+        rows.append(held.measure_hands(pos, head, k, n))
+        arms = range_features(space.codec, gen.values[:n][:, cols], *held.bounds)     # as the range limit reads them
+        arms_all.append(arms)
+        acc = float(wrist_acceleration(pos, fps=fps).max())
+        acc_max = max(acc_max, acc)
+        takes[k]["seeds"].append(dict(rows[-1], seed=int(seed), **held.range_check(arms),
+                                      max_accel_ratio=acc / threshold))
+    row = _mean(rows)
+    row.update(seed=int(seed), **held.range_check(np.concatenate(arms_all)),
+               max_accel_ratio=acc_max / threshold)
+    return row
 
 
 def _elsewhere_summary(stretch: dict, measure, fps: float, rest_height: float | None) -> dict | None:
