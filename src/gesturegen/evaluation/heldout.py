@@ -24,6 +24,7 @@ window) says how well the person follows speech elsewhere (docs/design "Evaluati
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -240,94 +241,157 @@ def heldout_stretches(corpus, model, *, seed: int, gibbs_steps: int, progress: b
     selection baseline selects from the training takes of the same style when there are
     any. Returns the stretches and notes for the report (a condition left out, and why).
     """
-    fps, skel, wrists = corpus.fps, corpus.skeleton, list(corpus.wrist_joints)
-    layout = corpus.label_layout
-    recs = {r.stem: r for r in corpus.recordings}
-    train = corpus.train_segments(paired=True)
-    db = [(recs[s.recording].style if s.recording in recs else None, layout.centres(s.labels), s.motion)
-          for s in train]
-    pcfg = prosody_config(corpus)
-    generate = None if model is None else generator_for(model)
-    cache, audio_cache, notes, out = {}, {}, [], []
-
-    def wpos(values):
-        return M.wrist_positions(Motion(skel, values, 1.0 / fps), wrists)
-
-    def hpos(values):                  # where the skeleton has a head: for the hand height
-        return joint_positions(skel, values, [HEAD_JOINT])[:, 0] if HEAD_JOINT in skel.names else None
-
-    arms_on_body = corpus.arm_space.merge
-    source_positions, source_intensity = {}, {}      # the person elsewhere: each source once
-
-    def positions_of(stem: str, values: np.ndarray):
-        if stem not in source_positions:
-            source_positions[stem] = (wpos(values), hpos(values))
-        return source_positions[stem]
-
-    def prosody_of(recording, n_frames: int) -> tuple[np.ndarray, np.ndarray]:
-        if recording.stem not in source_intensity:
-            audio, sr = audio_span(recording, 0, n_frames, fps, cache=audio_cache)
-            pros_all = extract_prosody(audio, sr=sr, fps=fps, config=pcfg, n_frames=n_frames)
-            source_intensity[recording.stem] = (np.asarray(pros_all.pitch_hz, dtype=np.float64),
-                                                np.asarray(pros_all.intensity_db, dtype=np.float64))
-        return source_intensity[recording.stem]
-
+    ctx = _Stretching.of(corpus)
+    run = None if model is None else _Generating(model=model, generate=generator_for(model), seed=seed,
+                                                 gibbs_steps=gibbs_steps, correlation=correlation,
+                                                 progress=progress)
+    notes, out = [], []
     for k, seg in enumerate(corpus.holdout_segments()):
-        if seg.full_motion is None:
-            raise CorpusError(seg.recording, "held-out segment has no full_motion; prepare the corpus again")
-        if seg.recording not in recs:
-            raise CorpusError(seg.recording, "held-out segment names a recording the corpus does not list")
-        rec, n = recs[seg.recording], seg.n_frames
-        audio, sr = audio_span(rec, seg.start_frame, n, fps, cache=audio_cache)
-        pros = extract_prosody(audio, sr=sr, fps=fps, config=pcfg, n_frames=n)
+        _check_holdout(ctx, seg)
+        rec, n = ctx.recs[seg.recording], seg.n_frames
+        audio, sr = audio_span(rec, seg.start_frame, n, ctx.fps, cache=ctx.audio_cache)
+        pros = extract_prosody(audio, sr=sr, fps=ctx.fps, config=ctx.pcfg, n_frames=n)
+        values = _reference_values(ctx, seg, notes)
         made = None
-        values = {"original": np.asarray(seg.full_motion, dtype=np.float64),
-                  "neutral": arms_on_body(B.neutral_arms(n, channel_index=corpus.channel_index,
-                                                         neutral_pose=corpus.neutral_pose)),
-                  "original_arms": arms_on_body(np.asarray(seg.full_motion)[:, corpus.channel_index])}
-        query = layout.centres(seg.labels)
-        same = [d for d in db if d[0] == rec.style] or db
-        try:
-            # selected in the corpus's feature space (crossfades there), then back to degrees
-            chosen = B.segment_selection(query, [d[1] for d in same], [d[2] for d in same], fps=fps,
-                                         align=corpus.codec.align)
-            values["segment_selection"] = arms_on_body(corpus.arm_degrees(chosen))
-        except ValueError as exc:
-            notes.append(f"segment selection left out: {exc}")
-        style = None
-        if generate is not None:
-            options, note = style_options(model, rec.style)
-            style = options.get("style")
-            if note:
-                notes.append(f"{seg.recording}: {note}")
-            if progress:
-                print(f"generating {n / fps:.1f} s for {seg.recording} (held-out stretch {k}"
-                      f"{f', style {style}' if style else ''})", file=sys.stderr)
-            gen = generate(audio, sr=sr, seed=seed + k, gibbs_steps=gibbs_steps, correlation=correlation,
-                           **options)
-            if gen.values.shape[1] == skel.n_channels and abs(gen.fps - fps) > 1e-6 * fps:
-                gen = at_frame_rate(gen, fps)     # a model of another frame rate, as it would write here
-            if gen.values.shape[1] != skel.n_channels:
-                raise ModelError("model", f"generates {gen.values.shape[1]} channels at {gen.fps:g} fps; "
-                                          f"the corpus has {skel.n_channels} at {fps:g} fps — evaluate a "
-                                          "model trained on this corpus")
-            values["generated"] = fit_length(np.asarray(gen.values, dtype=np.float64), n)
-            made = {"values": gen.values, "seed": seed + k, "gibbs_steps": gibbs_steps, "correlation": correlation,
-                    "style": style}
-        src, exclude, src_name, m0 = _mismatched_part(corpus, rec, n, cache)
-        values["mismatched"] = src[m0: m0 + n]
-        intensity_db = np.asarray(pros.intensity_db, dtype=np.float64)
-        take, _, take_name = _mismatch_source(corpus, rec, cache)
-        out.append({"segment": k, "recording": seg.recording, "start_frame": int(seg.start_frame),
-                    "n_frames": n, "audio": (audio, sr), "made": made, "style": rec.style,
-                    "generation_style": style, "intensity_db": intensity_db,
-                    "pitch_hz": np.asarray(pros.pitch_hz, dtype=np.float64),
-                    "noise_floor_db": M.noise_floor_db(intensity_db),
-                    "positions": {c: wpos(v) for c, v in values.items()},
-                    "head_positions": {c: hpos(v) for c, v in values.items()},
-                    "mismatch_positions": wpos(src), "mismatch_exclude": exclude,
-                    "mismatch_source": src_name, "mismatch_whole_start": m0,
-                    "values": values, "mismatch_values": src,
-                    "take_values": take if take_name.startswith(_FROM_BVH) else None,
-                    "elsewhere": _elsewhere(corpus, rec, n, cache, positions_of, prosody_of)})
+        if run is not None:
+            values["generated"], made = run.stretch(ctx, k, seg, (audio, sr), notes)
+        out.append(_stretch_record(ctx, k, seg, (audio, sr), pros, values, made))
     return out, notes
+
+
+@dataclass(frozen=True, eq=False)
+class _Stretching:
+    """What the held-out stretches of one corpus share: its skeleton, recordings, prosody settings,
+    training segments and the caches that read each source once."""
+
+    corpus: object
+    fps: float
+    skel: object
+    wrists: list[str]
+    recs: dict                       # stem -> Recording
+    db: list                         # (style, label centres, motion) per paired training segment
+    pcfg: ProsodyConfig
+    cache: dict = field(default_factory=dict)                # _mismatch_source's
+    audio_cache: dict = field(default_factory=dict)          # audio_span's
+    source_positions: dict = field(default_factory=dict)     # the person elsewhere: each source once
+    source_intensity: dict = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, corpus) -> _Stretching:
+        """The shared parts of ``corpus``, caches empty."""
+        layout = corpus.label_layout
+        recs = {r.stem: r for r in corpus.recordings}
+        train = corpus.train_segments(paired=True)
+        db = [(recs[s.recording].style if s.recording in recs else None, layout.centres(s.labels), s.motion)
+              for s in train]
+        return cls(corpus=corpus, fps=corpus.fps, skel=corpus.skeleton, wrists=list(corpus.wrist_joints),
+                   recs=recs, db=db, pcfg=prosody_config(corpus))
+
+    def wpos(self, values):
+        """The wrist positions of motion ``values`` at the corpus's rate."""
+        return M.wrist_positions(Motion(self.skel, values, 1.0 / self.fps), self.wrists)
+
+    def hpos(self, values):
+        """The head positions of ``values`` where the skeleton has a head: for the hand height."""
+        return joint_positions(self.skel, values, [HEAD_JOINT])[:, 0] if HEAD_JOINT in self.skel.names else None
+
+    def positions_of(self, stem: str, values: np.ndarray):
+        """Wrist and head positions of source ``stem`` (computed once)."""
+        if stem not in self.source_positions:
+            self.source_positions[stem] = (self.wpos(values), self.hpos(values))
+        return self.source_positions[stem]
+
+    def prosody_of(self, recording, n_frames: int) -> tuple[np.ndarray, np.ndarray]:
+        """Pitch (Hz) and intensity (dB) of the first ``n_frames`` of ``recording`` (computed once)."""
+        if recording.stem not in self.source_intensity:
+            audio, sr = audio_span(recording, 0, n_frames, self.fps, cache=self.audio_cache)
+            pros_all = extract_prosody(audio, sr=sr, fps=self.fps, config=self.pcfg, n_frames=n_frames)
+            self.source_intensity[recording.stem] = (np.asarray(pros_all.pitch_hz, dtype=np.float64),
+                                                     np.asarray(pros_all.intensity_db, dtype=np.float64))
+        return self.source_intensity[recording.stem]
+
+
+def _check_holdout(ctx: _Stretching, seg) -> None:
+    """A held-out segment must keep its whole motion and name a recording of the corpus."""
+    if seg.full_motion is None:
+        raise CorpusError(seg.recording, "held-out segment has no full_motion; prepare the corpus again")
+    if seg.recording not in ctx.recs:
+        raise CorpusError(seg.recording, "held-out segment names a recording the corpus does not list")
+
+
+def _reference_values(ctx: _Stretching, seg, notes: list[str]) -> dict:
+    """The motion of the conditions that need no model: the original, the neutral pose, the
+    original arms on the neutral body and (where it can) the segment selection baseline."""
+    corpus, n = ctx.corpus, seg.n_frames
+    arms_on_body = corpus.arm_space.merge
+    values = {"original": np.asarray(seg.full_motion, dtype=np.float64),
+              "neutral": arms_on_body(B.neutral_arms(n, channel_index=corpus.channel_index,
+                                                     neutral_pose=corpus.neutral_pose)),
+              "original_arms": arms_on_body(np.asarray(seg.full_motion)[:, corpus.channel_index])}
+    query = corpus.label_layout.centres(seg.labels)
+    same = [d for d in ctx.db if d[0] == ctx.recs[seg.recording].style] or ctx.db
+    try:
+        # selected in the corpus's feature space (crossfades there), then back to degrees
+        chosen = B.segment_selection(query, [d[1] for d in same], [d[2] for d in same], fps=ctx.fps,
+                                     align=corpus.codec.align)
+        values["segment_selection"] = arms_on_body(corpus.arm_degrees(chosen))
+    except ValueError as exc:
+        notes.append(f"segment selection left out: {exc}")
+    return values
+
+
+@dataclass(frozen=True, eq=False)
+class _Generating:
+    """The model's generate and the settings every held-out stretch is generated with."""
+
+    model: object
+    generate: object                 # generator_for(model)
+    seed: int
+    gibbs_steps: int
+    correlation: object
+    progress: bool
+
+    def stretch(self, ctx: _Stretching, k: int, seg, audio: tuple, notes: list[str]) -> tuple[np.ndarray, dict]:
+        """Stretch ``k`` generated in its take's style (seed ``seed + k``): its values at the
+        corpus's rate and length, and what was made (for :func:`.quality.holdout_quality`)."""
+        fps, skel, n = ctx.fps, ctx.skel, seg.n_frames
+        options, note = style_options(self.model, ctx.recs[seg.recording].style)
+        style = options.get("style")
+        if note:
+            notes.append(f"{seg.recording}: {note}")
+        if self.progress:
+            print(f"generating {n / fps:.1f} s for {seg.recording} (held-out stretch {k}"
+                  f"{f', style {style}' if style else ''})", file=sys.stderr)
+        gen = self.generate(audio[0], sr=audio[1], seed=self.seed + k, gibbs_steps=self.gibbs_steps,
+                            correlation=self.correlation, **options)
+        if gen.values.shape[1] == skel.n_channels and abs(gen.fps - fps) > 1e-6 * fps:
+            gen = at_frame_rate(gen, fps)     # a model of another frame rate, as it would write here
+        if gen.values.shape[1] != skel.n_channels:
+            raise ModelError("model", f"generates {gen.values.shape[1]} channels at {gen.fps:g} fps; "
+                                      f"the corpus has {skel.n_channels} at {fps:g} fps — evaluate a "
+                                      "model trained on this corpus")
+        made = {"values": gen.values, "seed": self.seed + k, "gibbs_steps": self.gibbs_steps,
+                "correlation": self.correlation, "style": style}
+        return fit_length(np.asarray(gen.values, dtype=np.float64), n), made
+
+
+def _stretch_record(ctx: _Stretching, k: int, seg, audio: tuple, pros, values: dict, made: dict | None) -> dict:
+    """Held-out stretch ``k`` as the measures read it: its speech, the mismatched condition
+    (added to ``values``), every condition's wrist and head positions, the person elsewhere."""
+    corpus, rec, n = ctx.corpus, ctx.recs[seg.recording], seg.n_frames
+    src, exclude, src_name, m0 = _mismatched_part(corpus, rec, n, ctx.cache)
+    values["mismatched"] = src[m0: m0 + n]
+    intensity_db = np.asarray(pros.intensity_db, dtype=np.float64)
+    take, _, take_name = _mismatch_source(corpus, rec, ctx.cache)
+    return {"segment": k, "recording": seg.recording, "start_frame": int(seg.start_frame),
+            "n_frames": n, "audio": audio, "made": made, "style": rec.style,
+            "generation_style": None if made is None else made["style"], "intensity_db": intensity_db,
+            "pitch_hz": np.asarray(pros.pitch_hz, dtype=np.float64),
+            "noise_floor_db": M.noise_floor_db(intensity_db),
+            "positions": {c: ctx.wpos(v) for c, v in values.items()},
+            "head_positions": {c: ctx.hpos(v) for c, v in values.items()},
+            "mismatch_positions": ctx.wpos(src), "mismatch_exclude": exclude,
+            "mismatch_source": src_name, "mismatch_whole_start": m0,
+            "values": values, "mismatch_values": src,
+            "take_values": take if take_name.startswith(_FROM_BVH) else None,
+            "elsewhere": _elsewhere(corpus, rec, n, ctx.cache, ctx.positions_of, ctx.prosody_of)}
