@@ -109,6 +109,21 @@ def write_folds(data, out_dir: str | os.PathLike, *, n_folds: int = 4,
     take_map = takes if isinstance(takes, TakeMap) else TakeMap() if takes is None else read_take_map(takes)
     found = find_takes(data, motion_only=motion_only, take_map=take_map)
     by_name = {t.name: t for t in found}
+    loaded, whole = _read_takes(found, by_name, holdout_s=holdout_s, fps=fps)
+    train_s = _fold_training_seconds(loaded, by_name, fold_s=fold_s, min_piece_s=min_piece_s, holdout_s=holdout_s)
+    for t in whole:
+        if t.paired:
+            raise CorpusError(t.bvh, f"has speech but mirrors {t.mirror_of}, which has none; a fold cannot "
+                                     "hold out its blocks")
+    plan = _FoldPlan(loaded=loaded, whole=whole, by_name=by_name, train_s=train_s, n_folds=n_folds,
+                     fold_s=fold_s, min_piece_s=min_piece_s)
+    return [_write_fold(plan, out / f"fold{k}", k) for k in range(n_folds)]
+
+
+def _read_takes(found: list[Take], by_name: dict[str, Take], *, holdout_s: float,
+                fps: float) -> tuple[dict, list[Take]]:
+    """Read every take that follows a take with speech, with its own training seconds; the
+    others (no validation block to follow) go into every fold whole."""
     loaded, whole = {}, []
     for take in found:
         if not _root(take, by_name).paired:
@@ -121,6 +136,13 @@ def write_folds(data, out_dir: str | os.PathLike, *, n_folds: int = 4,
         own = _training_seconds(motion, None if audio is None else audio.shape[0] / sr,
                                 holdout_s=0.0 if is_mirror else holdout_s, fps=fps)
         loaded[take.name] = (take, motion, audio, sr, own)
+    return loaded, whole
+
+
+def _fold_training_seconds(loaded: dict, by_name: dict[str, Take], *, fold_s: float, min_piece_s: float,
+                           holdout_s: float) -> dict[str, float]:
+    """Each read take's training part in seconds (a mirror's: its original's), long enough for
+    a validation block and a training piece."""
     train_s = {}
     for name, (take, _, _, _, own) in loaded.items():
         root = _root(take, by_name)
@@ -128,50 +150,67 @@ def write_folds(data, out_dir: str | os.PathLike, *, n_folds: int = 4,
         if root is take and own < fold_s + min_piece_s:
             raise CorpusError(take.bvh, f"{own:.1f} s before the {holdout_s:g} s hold-out: too short for "
                                         f"a {fold_s:g} s validation block and a {min_piece_s:g} s training piece")
-    for t in whole:
-        if t.paired:
-            raise CorpusError(t.bvh, f"has speech but mirrors {t.mirror_of}, which has none; a fold cannot "
-                                     "hold out its blocks")
+    return train_s
 
-    folds = []
-    for k in range(n_folds):
-        folder = out / f"fold{k}"
-        folder.mkdir(parents=True, exist_ok=True)
-        holdout, blocks, fold_map = [], {}, {}
-        for name, (take, motion, audio, sr, own) in loaded.items():
-            root = _root(take, by_name)
-            t_s = train_s[root.name]
-            start = (t_s - fold_s) * (k / (n_folds - 1) if n_folds > 1 else 1.0)
-            end_s = min(t_s, own)                 # a mirror may be shorter than its original
-            spans = {"pre": (0.0, start), "val": (start, start + fold_s), "post": (start + fold_s, t_s)}
-            stem = name.replace("/", "_")
-            for piece in PIECES:
-                a_s, b_s = spans[piece][0], min(spans[piece][1], end_s)
-                if (piece != "val" or root is not take) and b_s - a_s < min_piece_s:
-                    continue
-                # source frames; never a frame at or after the end of the training part
-                a = int(round(a_s * motion.fps))
-                b = min(int(round(b_s * motion.fps)), int(np.ceil(end_s * motion.fps - 1e-6)))
-                piece_name = f"{stem}__{piece}"
-                piece_motion = Motion(motion.skeleton, motion.values[a:b], motion.frame_time)
-                if take.smplx:                    # an SMPL-X take's pieces stay SMPL-X (retargeted by prepare)
-                    write_smplx_npz(folder / f"{piece_name}.npz", piece_motion)
-                else:
-                    write_bvh(folder / f"{piece_name}.bvh", piece_motion)
-                if audio is not None:
-                    first, end = int(round(a / motion.fps * sr)), int(round(b / motion.fps * sr))
-                    sf.write(folder / f"{piece_name}.wav", audio[first:end], sr)
-                entry = {"style": take.style}
-                if take.mirror_of is not None:
-                    entry["mirror_of"] = f"{take.mirror_of.replace('/', '_')}__{piece}"
-                if audio is None:
-                    entry["motion_only"] = True
-                fold_map[piece_name] = entry
-            if root is take:
-                holdout.append(f"{stem}__val")
-                blocks[name] = (float(start), float(start + fold_s))
-        for t in whole:
-            fold_map[t.name] = {"style": t.style, **({"mirror_of": t.mirror_of} if t.mirror_of else {})}
-        folds.append(Fold(k, folder, tuple(holdout), blocks, takes=fold_map,
-                          motion_only=tuple(t.bvh for t in whole)))
-    return folds
+
+@dataclass(frozen=True, eq=False)
+class _FoldPlan:
+    """The takes read for the folds and how every fold cuts them."""
+
+    loaded: dict                     # name -> (take, motion, audio, sr, own training seconds)
+    whole: list[Take]                # takes in every fold whole
+    by_name: dict[str, Take]
+    train_s: dict[str, float]        # name -> training seconds (a mirror: its original's)
+    n_folds: int
+    fold_s: float
+    min_piece_s: float
+
+
+def _write_fold(plan: _FoldPlan, folder: Path, k: int) -> Fold:
+    """Fold ``k``: every read take's pieces around its k-th validation block, and the whole
+    takes, written to ``folder``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    holdout, blocks, fold_map = [], {}, {}
+    for name, (take, motion, _, _, own) in plan.loaded.items():
+        root = _root(take, plan.by_name)
+        t_s = plan.train_s[root.name]
+        start = (t_s - plan.fold_s) * (k / (plan.n_folds - 1) if plan.n_folds > 1 else 1.0)
+        end_s = min(t_s, own)                 # a mirror may be shorter than its original
+        spans = {"pre": (0.0, start), "val": (start, start + plan.fold_s), "post": (start + plan.fold_s, t_s)}
+        stem = name.replace("/", "_")
+        for piece in PIECES:
+            a_s, b_s = spans[piece][0], min(spans[piece][1], end_s)
+            if (piece != "val" or root is not take) and b_s - a_s < plan.min_piece_s:
+                continue
+            # source frames; never a frame at or after the end of the training part
+            a = int(round(a_s * motion.fps))
+            b = min(int(round(b_s * motion.fps)), int(np.ceil(end_s * motion.fps - 1e-6)))
+            fold_map[f"{stem}__{piece}"] = _write_piece(folder, f"{stem}__{piece}", piece, plan.loaded[name], (a, b))
+        if root is take:
+            holdout.append(f"{stem}__val")
+            blocks[name] = (float(start), float(start + plan.fold_s))
+    for t in plan.whole:
+        fold_map[t.name] = {"style": t.style, **({"mirror_of": t.mirror_of} if t.mirror_of else {})}
+    return Fold(k, folder, tuple(holdout), blocks, takes=fold_map,
+                motion_only=tuple(t.bvh for t in plan.whole))
+
+
+def _write_piece(folder: Path, piece_name: str, piece: str, read: tuple, frames: tuple[int, int]) -> dict:
+    """Write source frames ``[a, b)`` of a read take as ``piece_name`` (motion, and its speech
+    if it has any); returns the piece's take map entry."""
+    take, motion, audio, sr, _ = read
+    a, b = frames
+    piece_motion = Motion(motion.skeleton, motion.values[a:b], motion.frame_time)
+    if take.smplx:                    # an SMPL-X take's pieces stay SMPL-X (retargeted by prepare)
+        write_smplx_npz(folder / f"{piece_name}.npz", piece_motion)
+    else:
+        write_bvh(folder / f"{piece_name}.bvh", piece_motion)
+    if audio is not None:
+        first, end = int(round(a / motion.fps * sr)), int(round(b / motion.fps * sr))
+        sf.write(folder / f"{piece_name}.wav", audio[first:end], sr)
+    entry = {"style": take.style}
+    if take.mirror_of is not None:
+        entry["mirror_of"] = f"{take.mirror_of.replace('/', '_')}__{piece}"
+    if audio is None:
+        entry["motion_only"] = True
+    return entry
