@@ -480,6 +480,28 @@ def read_gltf_rig(path: str | os.PathLike, *, skin: int = 0) -> GltfRig:
         joints do not form one tree of scaled-uniformly nodes.
     """
     doc = load_document(path)
+    joints = _skin_joints(doc, path, skin)
+    parent_of = _node_parents(doc, path)
+    transforms = [_node_transform(doc, i, path) for i in range(len(doc.nodes))]
+    roots, above = _skin_roots(doc, path, joints, parent_of)
+    order = _depth_first(doc, roots, set(joints))
+    index = {node: k for k, node in enumerate(order)}
+    parents = np.array([index.get(parent_of[j], -1) for j in order], dtype=int)
+    parent_matrix = _matrix_above(transforms, parent_of, above)
+    unit = _uniform(np.linalg.norm(parent_matrix[:3, :3], axis=0), parent_matrix[:3, :3])
+    if unit is None:
+        raise GLTFError(path, "the nodes above the skeleton scale it unevenly or mirror it; expected a uniform scale")
+    offsets, rest, parent_scales = _joint_offsets(doc, path, order, parents, transforms)
+    channels = [(RIG_POSITION_CHANNELS + RIG_ROTATION_CHANNELS) if p < 0 else RIG_ROTATION_CHANNELS
+                for p in parents]
+    skeleton = Skeleton(names=_joint_names(doc, order), parents=parents, offsets=offsets, channels=channels)
+    return GltfRig(skeleton=skeleton, rest_rotations=rest, node_indices=np.asarray(order, dtype=int),
+                   metres_per_unit=unit, parent_matrix=parent_matrix, parent_scales=parent_scales,
+                   path=Path(path))
+
+
+def _skin_joints(doc, path, skin: int) -> list[int]:
+    """The node indices of skin number ``skin``'s joints, checked distinct and in range."""
     if not doc.skins:
         raise GLTFError(path, "has no skin (no mesh bound to a skeleton); expected a skinned character")
     if not 0 <= skin < len(doc.skins):
@@ -489,13 +511,23 @@ def read_gltf_rig(path: str | os.PathLike, *, skin: int = 0) -> GltfRig:
     if not joints or len(set(joints)) != len(joints) or any(not 0 <= j < n_nodes for j in joints):
         raise GLTFError(path, f"skin {skin} lists joints {joints[:8]}...; expected distinct node indices "
                               f"below {n_nodes}")
+    return joints
+
+
+def _node_parents(doc, path) -> list[int]:
+    """Every node's parent node (-1 for a root), checked to form a forest."""
+    n_nodes = len(doc.nodes)
     parent_of = [-1] * n_nodes
     for i, node in enumerate(doc.nodes):
         for c in node.children or []:
             if not 0 <= c < n_nodes or parent_of[c] >= 0 or c == i:
                 raise GLTFError(path, f"node {i} lists child {c}, which is out of range or has another parent")
             parent_of[c] = i
-    transforms = [_node_transform(doc, i, path) for i in range(n_nodes)]
+    return parent_of
+
+
+def _skin_roots(doc, path, joints: list[int], parent_of: list[int]) -> tuple[list[int], set[int]]:
+    """The skin's root joints and the nodes they hang below (one, or the joints are not one skeleton)."""
     in_skin = set(joints)
     roots = [j for j in joints if parent_of[j] not in in_skin]
     above = {parent_of[r] for r in roots}
@@ -508,15 +540,21 @@ def read_gltf_rig(path: str | os.PathLike, *, skin: int = 0) -> GltfRig:
             a = parent_of[a]
     if len(above) != 1:
         raise GLTFError(path, "the skin's joints hang below different nodes; expected one skeleton")
-    # depth-first from the roots, children in node order
+    return roots, above
+
+
+def _depth_first(doc, roots: list[int], in_skin: set[int]) -> list[int]:
+    """The skin's joints depth-first from the roots, children in node order."""
     order, stack = [], sorted(roots, reverse=True)
     while stack:
         j = stack.pop()
         order.append(j)
         stack.extend(c for c in reversed(doc.nodes[j].children or []) if c in in_skin)
-    index = {node: k for k, node in enumerate(order)}
-    parents = np.array([index.get(parent_of[j], -1) for j in order], dtype=int)
-    # the frame above the skeleton
+    return order
+
+
+def _matrix_above(transforms: list, parent_of: list[int], above: set[int]) -> np.ndarray:
+    """The (4, 4) frame above the skeleton: the product of the transforms of the nodes it hangs below."""
     parent_matrix = np.eye(4)
     a = next(iter(above))
     while a >= 0:
@@ -525,9 +563,12 @@ def read_gltf_rig(path: str | os.PathLike, *, skin: int = 0) -> GltfRig:
         m[:3, :3], m[:3, 3] = r * s, t
         parent_matrix = m @ parent_matrix
         a = parent_of[a]
-    unit = _uniform(np.linalg.norm(parent_matrix[:3, :3], axis=0), parent_matrix[:3, :3])
-    if unit is None:
-        raise GLTFError(path, "the nodes above the skeleton scale it unevenly or mirror it; expected a uniform scale")
+    return parent_matrix
+
+
+def _joint_offsets(doc, path, order: list[int], parents: np.ndarray,
+                   transforms: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each joint's offset (its parents' scales folded in), rest rotation and parent's scale."""
     n = len(order)
     offsets, rest = np.empty((n, 3)), np.empty((n, 3, 3))
     cumulative, parent_scales = np.empty(n), np.empty(n)
@@ -540,6 +581,11 @@ def read_gltf_rig(path: str | os.PathLike, *, skin: int = 0) -> GltfRig:
         parent_scales[k] = 1.0 if parents[k] < 0 else cumulative[parents[k]]
         cumulative[k] = parent_scales[k] * own
         offsets[k], rest[k] = t * parent_scales[k], r
+    return offsets, rest, parent_scales
+
+
+def _joint_names(doc, order: list[int]) -> list[str]:
+    """The joints' node names, whitespace collapsed, made unique by their node index."""
     names, seen = [], set()
     for node in order:
         name = " ".join(_node_name(doc, node).split()) or f"node {node}"
@@ -547,12 +593,7 @@ def read_gltf_rig(path: str | os.PathLike, *, skin: int = 0) -> GltfRig:
             name = f"{name} ({node})"
         seen.add(name)
         names.append(name)
-    channels = [(RIG_POSITION_CHANNELS + RIG_ROTATION_CHANNELS) if p < 0 else RIG_ROTATION_CHANNELS
-                for p in parents]
-    skeleton = Skeleton(names=names, parents=parents, offsets=offsets, channels=channels)
-    return GltfRig(skeleton=skeleton, rest_rotations=rest, node_indices=np.asarray(order, dtype=int),
-                   metres_per_unit=unit, parent_matrix=parent_matrix, parent_scales=parent_scales,
-                   path=Path(path))
+    return names
 
 
 def rig_world_positions(rig: GltfRig, values: np.ndarray) -> np.ndarray:
