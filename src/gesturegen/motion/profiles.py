@@ -161,49 +161,94 @@ def build_rig(joints: list[JointSpec], *, name: str, units_per_metre: float, up:
         An extra rest rotation of these joints about their own bone (degrees), with the
         children placed where they were: the same pose with rolled bone frames.
     """
-    by_name = {j.name: j for j in joints}
-    kids: dict[str | None, list[str]] = {}
-    for j in joints:
-        kids.setdefault(j.parent, []).append(j.name)
-    order: list[str] = []
-    stack = list(reversed(kids.get(None, [])))
-    while stack:
-        nm = stack.pop()
-        order.append(nm)
-        stack.extend(reversed(kids.get(nm, [])))
-    index = {nm: k for k, nm in enumerate(order)}
-    n = len(order)
     frame = body_frame(up, forward)                        # rig world -> body frame
-    pos = np.array([by_name[nm].at for nm in order], dtype=np.float64)
-    parents = np.array([-1 if by_name[nm].parent is None else index[by_name[nm].parent] for nm in order])
-    world = np.broadcast_to(frame, (n, 3, 3)).copy()       # body-frame rotations of the world's identity
+    tree = _JointTree.of(joints)
+    world = np.broadcast_to(frame, (tree.n, 3, 3)).copy()  # body-frame rotations of the world's identity
     if bone_axes:
-        for k, nm in enumerate(order):
-            if by_name[nm].parent is None or nm.startswith("ik_"):
-                continue
-            children = kids.get(nm, [])
-            if children:
-                x = pos[index[children[0]]] - pos[k]
-            elif by_name[nm].end is not None:
-                x = np.asarray(by_name[nm].end) - pos[k]
-            else:
-                x = pos[k] - pos[parents[k]]
-            x = x / np.linalg.norm(x)
-            if _is_right(nm):
-                x = -x
-            ref = np.array([0.0, 0.0, 1.0]) if abs(x[2]) < 0.9 else np.array([0.0, 1.0, 0.0])
-            z = ref - (ref @ x) * x
-            z /= np.linalg.norm(z)
-            world[k] = np.stack([x, np.cross(z, x), z], axis=1)
+        for k, nm in enumerate(tree.order):
+            if tree.by_name[nm].parent is not None and not nm.startswith("ik_"):
+                world[k] = _bone_frame(tree, k, nm)
     for nm, deg in (roll_deg or {}).items():
-        k = index[nm]
-        children = kids.get(nm, [])
-        target = pos[index[children[0]]] if children else np.asarray(by_name[nm].end or pos[k] + 1e-3)
-        axis = target - pos[k]
-        world[k] = _about(axis / np.linalg.norm(axis), np.deg2rad(deg)) @ world[k]
-    local = np.empty((n, 3, 3))
-    offsets = np.empty((n, 3))
-    for k in range(n):
+        world[tree.index[nm]] = _rolled(tree, world, nm, deg)
+    local, offsets = _local_frames(tree, frame, world)
+    rot = tuple(f"{axis}rotation" for axis in channels)
+    chans = [(("Xposition", "Yposition", "Zposition") + rot) if (tree.parents[k] < 0 or nm in root_channels) else rot
+             for k, nm in enumerate(tree.order)]
+    skeleton = Skeleton(names=tree.order, parents=tree.parents, offsets=units_per_metre * offsets, channels=chans,
+                        end_sites=_end_sites(tree, world, units_per_metre))
+    local = _orthonormal(local)
+    return Rig(skeleton=skeleton, rest_rotations=local, units_per_metre=units_per_metre, up=up, forward=forward,
+               name=name)
+
+
+@dataclass(frozen=True, eq=False)
+class _JointTree:
+    """A rig's joints in depth-first order, with their children, body-frame positions and parents."""
+
+    by_name: dict[str, JointSpec]
+    kids: dict[str | None, list[str]]   # parent name (None: the roots) -> children's names, in list order
+    order: list[str]                    # depth-first
+    index: dict[str, int]               # name -> place in ``order``
+    pos: np.ndarray                     # (n, 3) body-frame positions, metres
+    parents: np.ndarray                 # (n,) int, -1 for the root
+
+    @property
+    def n(self) -> int:
+        return len(self.order)
+
+    @classmethod
+    def of(cls, joints: list[JointSpec]) -> _JointTree:
+        """The tree of ``joints`` (parents before children)."""
+        by_name = {j.name: j for j in joints}
+        kids: dict[str | None, list[str]] = {}
+        for j in joints:
+            kids.setdefault(j.parent, []).append(j.name)
+        order: list[str] = []
+        stack = list(reversed(kids.get(None, [])))
+        while stack:
+            nm = stack.pop()
+            order.append(nm)
+            stack.extend(reversed(kids.get(nm, [])))
+        index = {nm: k for k, nm in enumerate(order)}
+        pos = np.array([by_name[nm].at for nm in order], dtype=np.float64)
+        parents = np.array([-1 if by_name[nm].parent is None else index[by_name[nm].parent] for nm in order])
+        return cls(by_name=by_name, kids=kids, order=order, index=index, pos=pos, parents=parents)
+
+
+def _bone_frame(tree: _JointTree, k: int, nm: str) -> np.ndarray:
+    """Joint ``k``'s (3, 3) body-frame axes: local X along its bone (-X on the right side),
+    local Z as near the forward axis as that allows."""
+    children = tree.kids.get(nm, [])
+    if children:
+        x = tree.pos[tree.index[children[0]]] - tree.pos[k]
+    elif tree.by_name[nm].end is not None:
+        x = np.asarray(tree.by_name[nm].end) - tree.pos[k]
+    else:
+        x = tree.pos[k] - tree.pos[tree.parents[k]]
+    x = x / np.linalg.norm(x)
+    if _is_right(nm):
+        x = -x
+    ref = np.array([0.0, 0.0, 1.0]) if abs(x[2]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    z = ref - (ref @ x) * x
+    z /= np.linalg.norm(z)
+    return np.stack([x, np.cross(z, x), z], axis=1)
+
+
+def _rolled(tree: _JointTree, world: np.ndarray, nm: str, deg: float) -> np.ndarray:
+    """Joint ``nm``'s body-frame axes turned ``deg`` degrees about its own bone."""
+    k = tree.index[nm]
+    children = tree.kids.get(nm, [])
+    target = tree.pos[tree.index[children[0]]] if children else np.asarray(tree.by_name[nm].end or tree.pos[k] + 1e-3)
+    axis = target - tree.pos[k]
+    return _about(axis / np.linalg.norm(axis), np.deg2rad(deg)) @ world[k]
+
+
+def _local_frames(tree: _JointTree, frame: np.ndarray, world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each joint's rest rotation and offset (metres) in its parent's frame (the root's: the rig world's)."""
+    local = np.empty((tree.n, 3, 3))
+    offsets = np.empty((tree.n, 3))
+    pos, parents = tree.pos, tree.parents
+    for k in range(tree.n):
         p = parents[k]
         if p < 0:
             local[k] = frame.T @ world[k]         # rig world <- joint: back from the body frame
@@ -211,18 +256,16 @@ def build_rig(joints: list[JointSpec], *, name: str, units_per_metre: float, up:
         else:
             local[k] = world[p].T @ world[k]
             offsets[k] = world[p].T @ (pos[k] - pos[p])
+    return local, offsets
+
+
+def _end_sites(tree: _JointTree, world: np.ndarray, units_per_metre: float) -> dict[int, np.ndarray]:
+    """The End Site offsets (rig units, in the joint's frame) of the leaves that have one."""
     end_sites = {}
-    for k, nm in enumerate(order):
-        if by_name[nm].end is not None and not kids.get(nm):
-            end_sites[k] = units_per_metre * (world[k].T @ (np.asarray(by_name[nm].end) - pos[k]))
-    rot = tuple(f"{axis}rotation" for axis in channels)
-    chans = [(("Xposition", "Yposition", "Zposition") + rot) if (parents[k] < 0 or nm in root_channels) else rot
-             for k, nm in enumerate(order)]
-    skeleton = Skeleton(names=order, parents=parents, offsets=units_per_metre * offsets, channels=chans,
-                        end_sites=end_sites)
-    local = _orthonormal(local)
-    return Rig(skeleton=skeleton, rest_rotations=local, units_per_metre=units_per_metre, up=up, forward=forward,
-               name=name)
+    for k, nm in enumerate(tree.order):
+        if tree.by_name[nm].end is not None and not tree.kids.get(nm):
+            end_sites[k] = units_per_metre * (world[k].T @ (np.asarray(tree.by_name[nm].end) - tree.pos[k]))
+    return end_sites
 
 
 def _is_right(name: str) -> bool:
