@@ -136,35 +136,11 @@ def plot_prosody(audio, out_path: str | os.PathLike, *, sr: int | None = None,
     fig = _figure(width_px, height_px, dpi)
     axes = fig.subplots(n_panels, 1, sharex=True, squeeze=False)[:, 0]
 
-    t = prosody.times
-    # Gaps where unvoiced: NaN only for drawing, the data keeps its 0.
-    f0 = np.where(prosody.voiced, prosody.pitch_hz, np.nan)
-    axes[0].plot(t, f0, ".-", color="tab:blue", markersize=3, linewidth=1)
-    axes[0].set_ylabel("pitch (Hz)")
-    voiced_pct = 100.0 * float(np.mean(prosody.voiced)) if prosody.n_frames else 0.0
-    if np.any(prosody.voiced):
-        median = float(np.median(prosody.pitch_hz[prosody.voiced]))
-        axes[0].axhline(median, color="tab:blue", alpha=0.3, linewidth=1)
-        axes[0].set_title(f"voiced {voiced_pct:.0f} % of frames, median {median:.0f} Hz",
-                          fontsize=9, loc="left")
-    else:
-        axes[0].set_title("no voiced frames", fontsize=9, loc="left")
-
-    axes[1].plot(t, prosody.intensity_db, color="tab:orange", linewidth=1)
+    _pitch_panel(axes[0], prosody)
+    axes[1].plot(prosody.times, prosody.intensity_db, color="tab:orange", linewidth=1)
     axes[1].set_ylabel("intensity (dB)")
-
     if motion is not None:
-        axes[2].plot(speed_times, speed, color="tab:green", linewidth=1)
-        axes[2].set_ylabel("wrist speed (cm/s)")
-        n = min(prosody.n_frames, speed.shape[0])
-        r = pearson(prosody.intensity_db[:n], speed[:n])
-        r = 0.0 if np.isnan(r) else r          # no correlation defined (e.g. the hands stand still)
-        note = ""
-        if pauses is not None:
-            axes[2].axhline(REST_SPEED_CM_S, color="0.3", linestyle="--", linewidth=0.8)
-            note = f"; grey: pauses, dashed: still below {REST_SPEED_CM_S:g}"
-        axes[2].set_title(f"sum of both wrists; r(intensity, wrist speed) = {r:.2f} at zero lag{note}",
-                          fontsize=9, loc="left")
+        _wrist_speed_panel(axes[2], prosody, speed_times, speed, pauses=pauses)
     if pauses is not None:
         for a, b in pause_runs(np.asarray(pauses, dtype=bool), fps=prosody.fps, min_s=0.0):
             for ax in axes:
@@ -177,6 +153,40 @@ def plot_prosody(audio, out_path: str | os.PathLike, *, sr: int | None = None,
         title = f"{name}: {prosody.n_frames / prosody.fps:.2f} s at {prosody.fps:g} fps"
     fig.suptitle(title)
     return _save(fig, out_path, dpi)
+
+
+def _pitch_panel(ax, prosody: Prosody) -> None:
+    """Pitch over time, with its median and the voiced share in the panel's title."""
+    t = prosody.times
+    # Gaps where unvoiced: NaN only for drawing, the data keeps its 0.
+    f0 = np.where(prosody.voiced, prosody.pitch_hz, np.nan)
+    ax.plot(t, f0, ".-", color="tab:blue", markersize=3, linewidth=1)
+    ax.set_ylabel("pitch (Hz)")
+    voiced_pct = 100.0 * float(np.mean(prosody.voiced)) if prosody.n_frames else 0.0
+    if np.any(prosody.voiced):
+        median = float(np.median(prosody.pitch_hz[prosody.voiced]))
+        ax.axhline(median, color="tab:blue", alpha=0.3, linewidth=1)
+        ax.set_title(f"voiced {voiced_pct:.0f} % of frames, median {median:.0f} Hz",
+                     fontsize=9, loc="left")
+    else:
+        ax.set_title("no voiced frames", fontsize=9, loc="left")
+
+
+def _wrist_speed_panel(ax, prosody: Prosody, speed_times: np.ndarray, speed: np.ndarray, *,
+                       pauses: np.ndarray | None) -> None:
+    """Summed wrist speed over time, its zero-lag r with intensity in the title, and (with
+    ``pauses``) the speed under which the arms count as still."""
+    ax.plot(speed_times, speed, color="tab:green", linewidth=1)
+    ax.set_ylabel("wrist speed (cm/s)")
+    n = min(prosody.n_frames, speed.shape[0])
+    r = pearson(prosody.intensity_db[:n], speed[:n])
+    r = 0.0 if np.isnan(r) else r          # no correlation defined (e.g. the hands stand still)
+    note = ""
+    if pauses is not None:
+        ax.axhline(REST_SPEED_CM_S, color="0.3", linestyle="--", linewidth=0.8)
+        note = f"; grey: pauses, dashed: still below {REST_SPEED_CM_S:g}"
+    ax.set_title(f"sum of both wrists; r(intensity, wrist speed) = {r:.2f} at zero lag{note}",
+                 fontsize=9, loc="left")
 
 
 def plot_hands(runs, out_path: str | os.PathLike, *, reference: dict | None = None,
