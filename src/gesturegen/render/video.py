@@ -251,6 +251,22 @@ def render_video(motions: list, out_path: str | os.PathLike, *, audio=None, sr: 
     """
     out_path = Path(out_path)
     loaded = _motions(motions, out_path, video_fps=fps)
+    (w, h), fps_video, titles = _video_settings(loaded, size=size, fps=fps, titles=titles)
+    n_frames = _n_video_frames(loaded, start_s=start_s, duration_s=duration_s, fps_video=fps_video)
+    clip = None if audio is None else _audio_clip(audio, sr, start_s=start_s, seconds=n_frames / fps_video)
+
+    times_s = start_s + np.arange(n_frames) / fps_video
+    positions = [_sample_positions(m.world_positions(), m.fps, times_s) for m, _ in loaded]
+    frames = render_frames(positions, [m.skeleton.names for m, _ in loaded],
+                           [m.skeleton.parents for m, _ in loaded], panel_size=(w, h),
+                           titles=titles, line_width_px=line_width_px)
+    _write_video(frames, out_path, n_frames=n_frames, size=(w * len(loaded), h), fps=fps_video, clip=clip,
+                 progress=progress)
+    return out_path
+
+
+def _video_settings(loaded: list, *, size, fps, titles) -> tuple[tuple[int, int], float, list[str] | None]:
+    """The panel size, the video frame rate and the panel titles, checked."""
     w, h = _panel_size(size)
     fps_video = loaded[0][0].fps if fps is None else float(fps)
     if not np.isfinite(fps_video) or fps_video <= 0:
@@ -260,14 +276,12 @@ def render_video(motions: list, out_path: str | os.PathLike, *, audio=None, sr: 
         if len(titles) != len(loaded):
             raise ConfigError("titles", f"{len(titles)} titles for {len(loaded)} motions; "
                               "give one title per motion")
-    n_frames = _n_video_frames(loaded, start_s=start_s, duration_s=duration_s, fps_video=fps_video)
-    clip = None if audio is None else _audio_clip(audio, sr, start_s=start_s, seconds=n_frames / fps_video)
+    return (w, h), fps_video, titles
 
-    times_s = start_s + np.arange(n_frames) / fps_video
-    positions = [_sample_positions(m.world_positions(), m.fps, times_s) for m, _ in loaded]
-    frames = render_frames(positions, [m.skeleton.names for m, _ in loaded],
-                           [m.skeleton.parents for m, _ in loaded], panel_size=(w, h),
-                           titles=titles, line_width_px=line_width_px)
+
+def _write_video(frames, out_path: Path, *, n_frames: int, size: tuple[int, int], fps: float,
+                 clip: tuple[np.ndarray, int] | None, progress: bool) -> None:
+    """Encode ``frames`` (and the speech ``clip``) into ``out_path``, replaced only once complete."""
     with tempfile.TemporaryDirectory(prefix="gesturegen-render-") as tmp_dir, \
             atomic_path(out_path) as tmp_out:
         if progress:    # only once the output is known to be writable: no bar before an error line
@@ -276,9 +290,7 @@ def render_video(motions: list, out_path: str | os.PathLike, *, audio=None, sr: 
         if clip is not None:
             wav = Path(tmp_dir) / "speech.wav"
             sf.write(wav, clip[0], clip[1], subtype="FLOAT")
-        _encode(frames, tmp_out, size=(w * len(loaded), h), fps=fps_video, wav=wav,
-                log=Path(tmp_dir) / "ffmpeg.log")
-    return out_path
+        _encode(frames, tmp_out, size=size, fps=fps, wav=wav, log=Path(tmp_dir) / "ffmpeg.log")
 
 
 def _rate(fps: float) -> str:
