@@ -33,6 +33,7 @@ The arm positions are those of :class:`~.armbody.ArmBody` (the arms on the neutr
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -278,62 +279,94 @@ def field_measures(corpus, stretches: list[dict], conditions, *, encoders: Mappi
             raise ModelError(name, f"the FGD encoder reads {enc.fps:g} fps motion of another skeleton than the "
                                    f"corpus's ({fps:g} fps); train one for this corpus (--train-encoder)")
     stats = training_statistics(corpus, body) if stats is None else stats
-    window = max(2, int(round(A.WINDOW_S * fps)))
-    first = next(iter(encoders), None)
+    shared = _Field(body=body, fps=fps, encoders=encoders, stats=stats, window=max(2, int(round(A.WINDOW_S * fps))),
+                   first=next(iter(encoders), None), recs={r.stem: r for r in corpus.recordings},
+                   onsets_ok=BT.librosa_available(), n_boot=n_boot, seed=seed)
     conds = [c for c in conditions if c != "original_arms"]
     notes = []
-    onsets_ok = BT.librosa_available()
-    if not onsets_ok:
+    if not shared.onsets_ok:
         notes.append("beat consistency not measured: librosa is not installed (pip install 'gesturegen[measures]')")
     if not encoders:
         notes.append("FGD not measured: no encoder (the model folder has no fgd_encoder/; "
                      "--train-encoder SEED trains one on the corpus's training motion)")
-    recs = {r.stem: r for r in corpus.recordings}
-    audio_cache, take_onsets = {}, {}
-
-    def onsets_of_take(stem: str) -> np.ndarray | None:
-        if not onsets_ok or stem not in recs or recs[stem].audio_path is None:
-            return None
-        if stem not in take_onsets:
-            rec = recs[stem]
-            samples, sr = audio_span(rec, 0, rec.n_frames, fps, cache=audio_cache)
-            take_onsets[stem] = BT.audio_onsets(samples, sr=sr)
-        return take_onsets[stem]
-
-    def make(values, scales):
-        return _Set(values, body=body, fps=fps, encoders=encoders, frame=stats["frame"], window=window).z(scales)
-
     takes, all_sets, all_scores = [], {c: [] for c in conds}, {c: [] for c in conds}
     for st in stretches:
-        n = int(st["n_frames"])
-        onsets = BT.audio_onsets(st["audio"][0], sr=st["audio"][1]) if onsets_ok else None
-        scales = _scales(stats, st.get("style"))
-        raw = {c: _Set(st["values"][c], body=body, fps=fps, encoders=encoders, frame=stats["frame"], window=window)
-               for c in conds}
-        sets = {c: raw[c].z(scales) for c in conds}
-        scores = {c: _bc_scores(sets[c].positions, onsets, fps=fps, stats=stats) for c in conds}
-        rows = {c: _row([sets[c]], [sets["original"]], [scores[c]], first_encoder=first, n_boot=n_boot,
-                        seed=seed) for c in conds}
+        take, pooled_sets, scores = _take_measures(shared, st, conds)
         for c in conds:
-            all_sets[c].append(raw[c].z(_scales(stats, None)))
+            all_sets[c].append(pooled_sets[c])
             all_scores[c].append(scores[c])
-        take = {"recording": st["recording"], "style": st.get("style"), "generation_style": st.get("generation_style"),
-                "n_frames": n, "onsets": None if onsets is None else int(onsets.size), "rows": rows}
-        take["elsewhere"] = _elsewhere(st, sets["original"], onsets, make=lambda v, sc=scales: make(v, sc),
-                                       onsets_of_take=onsets_of_take, fps=fps, stats=stats, first=first, n=n)
-        noise = _noise_floor(st, make=lambda v, sc=scales: make(v, sc), onsets_of_take=onsets_of_take, fps=fps,
-                             stats=stats, first=first, n_boot=n_boot, seed=seed)
-        if noise is not None:
-            take["noise_floor"] = noise
         takes.append(take)
-    pooled = {c: _row(all_sets[c], all_sets["original"], all_scores[c], first_encoder=first, n_boot=n_boot,
+    pooled = {c: _row(all_sets[c], all_sets["original"], all_scores[c], first_encoder=shared.first, n_boot=n_boot,
                       seed=seed) for c in conds} if len(stretches) > 1 else None
-    measures = [f"fgd:{name}" for name in encoders] + [m for m in MEASURES if m != "div_fgd" or first is not None]
+    measures = [f"fgd:{name}" for name in encoders] + [m for m in MEASURES
+                                                       if m != "div_fgd" or shared.first is not None]
     return {"takes": takes, "pooled": pooled, "conditions": conds, "measures": measures, "notes": notes,
-            "window_s": window / fps, "sigma_s": BT.BC_SIGMA_S, "n_boot": int(n_boot),
+            "window_s": shared.window / fps, "sigma_s": BT.BC_SIGMA_S, "n_boot": int(n_boot),
             "training_windows": stats["all"]["windows"],
             "z_scored_by": {st.get("style"): "the training windows of style " + str(st.get("style"))
                             if st.get("style") in stats["styles"] else "all the training windows" for st in stretches}}
+
+
+@dataclass(frozen=True, eq=False)
+class _Field:
+    """What measuring every held-out take shares: the body, rate, encoders, training statistics,
+    window, bootstrap settings and each take's audio onsets (found once)."""
+
+    body: ArmBody
+    fps: float
+    encoders: dict[str, MotionEncoder]
+    stats: dict                      # training_statistics
+    window: int                      # frames
+    first: str | None                # the first encoder's name
+    recs: dict                       # stem -> Recording
+    onsets_ok: bool                  # librosa is there to find onsets
+    n_boot: int
+    seed: int
+    audio_cache: dict = field(default_factory=dict)
+    take_onsets: dict = field(default_factory=dict)
+
+    def onsets_of_take(self, stem: str) -> np.ndarray | None:
+        """The audio onsets of the whole take ``stem`` (None without its audio or librosa)."""
+        if not self.onsets_ok or stem not in self.recs or self.recs[stem].audio_path is None:
+            return None
+        if stem not in self.take_onsets:
+            rec = self.recs[stem]
+            samples, sr = audio_span(rec, 0, rec.n_frames, self.fps, cache=self.audio_cache)
+            self.take_onsets[stem] = BT.audio_onsets(samples, sr=sr)
+        return self.take_onsets[stem]
+
+    def raw(self, values) -> _Set:
+        """The measured set of motion ``values``, not yet z-scored."""
+        return _Set(values, body=self.body, fps=self.fps, encoders=self.encoders, frame=self.stats["frame"],
+                    window=self.window)
+
+    def make(self, values, scales):
+        """The set of ``values`` z-scored by ``scales``."""
+        return self.raw(values).z(scales)
+
+
+def _take_measures(shared: _Field, st: dict, conds: list[str]) -> tuple[dict, dict, dict]:
+    """One held-out take: its rows per condition, the person elsewhere and the noise floor;
+    and, for pooling, every condition's set z-scored by all the training windows and its scores."""
+    stats, fps, first = shared.stats, shared.fps, shared.first
+    n = int(st["n_frames"])
+    onsets = BT.audio_onsets(st["audio"][0], sr=st["audio"][1]) if shared.onsets_ok else None
+    scales = _scales(stats, st.get("style"))
+    raw = {c: shared.raw(st["values"][c]) for c in conds}
+    sets = {c: raw[c].z(scales) for c in conds}
+    scores = {c: _bc_scores(sets[c].positions, onsets, fps=fps, stats=stats) for c in conds}
+    rows = {c: _row([sets[c]], [sets["original"]], [scores[c]], first_encoder=first, n_boot=shared.n_boot,
+                    seed=shared.seed) for c in conds}
+    pooled_sets = {c: raw[c].z(_scales(stats, None)) for c in conds}
+    take = {"recording": st["recording"], "style": st.get("style"), "generation_style": st.get("generation_style"),
+            "n_frames": n, "onsets": None if onsets is None else int(onsets.size), "rows": rows}
+    take["elsewhere"] = _elsewhere(st, sets["original"], onsets, make=lambda v, sc=scales: shared.make(v, sc),
+                                   onsets_of_take=shared.onsets_of_take, fps=fps, stats=stats, first=first, n=n)
+    noise = _noise_floor(st, make=lambda v, sc=scales: shared.make(v, sc), onsets_of_take=shared.onsets_of_take,
+                         fps=fps, stats=stats, first=first, n_boot=shared.n_boot, seed=shared.seed)
+    if noise is not None:
+        take["noise_floor"] = noise
+    return take, pooled_sets, scores
 
 
 def _elsewhere(st: dict, original: _Set, onsets, *, make, onsets_of_take, fps: float, stats: dict, first, n: int):
