@@ -5,7 +5,8 @@
     cmp -s before/x after/x ... (the script prints a SHA-256 per file; diff the two listings)
 
 ``--variants`` adds every stage switch, the other style, another frame rate, a constant
-correlation, an initial pose and live generation with switches (the script drives only the
+correlation, an initial pose, live generation with switches and many files on a local Dask
+cluster (the script drives only the
 command line and ``stream_motion``, so it runs unchanged against an older checkout's
 ``src`` on ``PYTHONPATH``).
 
@@ -83,6 +84,20 @@ def _variants(out: Path, speech: Path) -> None:
                 "--initial-pose", str(pose))
     _gesturegen("generate", str(speech), "-o", str(out / "many-speech"), "--workers", "2", "--style", "Speech",
                 "--no-emphasis", "--batch-size", "3")
+    _on_a_cluster(out, speech)
+
+
+def _on_a_cluster(out: Path, speech: Path) -> None:
+    """Many files on a local Dask cluster of two worker processes (skipped without dask)."""
+    try:
+        import distributed
+    except ImportError:
+        print("no dask: the cluster variant is skipped", file=sys.stderr)
+        return
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                  silence_logs=40) as cluster:
+        _gesturegen("generate", str(speech), "-o", str(out / "many-cluster"), "--cluster", cluster.scheduler_address,
+                    "--style", "Speech", "--paper-smoothing", "--batch-size", "2")
 
 
 def main() -> int:
