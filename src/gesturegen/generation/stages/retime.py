@@ -4,7 +4,8 @@
 People gesture while they speak and slow down in the gaps between words; the model's own
 motion goes on at its own pace. The model's motion is played at a rate set by the speech
 (:func:`retime`). In the quiet frames between words it plays at ``RetimeConfig.slow`` of
-real time (the style's pause pace, where training calibrated one); when speech resumes it
+real time (the style's pause pace, where training calibrated one:
+:func:`gesturegen.training.calibration.calibrate_pause_pace`); when speech resumes it
 plays faster (up to ``fast``) until it has caught up with the speech. The played position
 never runs ahead of real time, so the rule is causal and a stream applies it as offline
 generation does (:class:`Retimer`), and the motion lags the speech it was generated for by

@@ -4,7 +4,7 @@
 A model trained to predict the next frame spreads its poses less than the person did. Each
 style keeps, from its training speech, a per-feature gain about the output's own mean
 (:class:`~gesturegen.models.variance.VarianceScaling`, calibrated by
-:func:`calibrate_variance`); this stage applies it to the normalised features the chain
+:func:`gesturegen.training.calibration.calibrate_variance`); this stage applies it to the normalised features the chain
 gives, frame by frame, so that a stream and a whole file get the same numbers. The chain
 itself runs on its own output: only what leaves the model is scaled.
 """
