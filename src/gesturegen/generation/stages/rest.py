@@ -22,8 +22,8 @@ The rest pose is learned from the training motion: the median arm pose of the fr
 which both wrists hang below the gesture threshold and hardly move (``gesturegen prepare``);
 a style whose person holds the hands elsewhere in long pauses has a pause pose of its own
 (:func:`gesturegen.training.calibration.calibrate_pause_pose`). Live, a frame's rest weight
-sees the speech up to the label window's edge ahead of it, so the arms leave rest later than offline when speech resumes,
-no faster than the offline ramp (:func:`leave_rest_by`).
+sees the speech up to the label window's edge ahead of it, so the arms leave rest later than
+offline when speech resumes, no faster than the offline ramp (:func:`leave_rest_by`).
 """
 
 from __future__ import annotations
