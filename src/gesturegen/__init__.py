@@ -54,6 +54,8 @@ _LAZY = {
     "train": "gesturegen.training",
     "generate": "gesturegen.generation",
     "generate_many": "gesturegen.generation",
+    "generation_options": "gesturegen.generation",
+    "GenerationOptions": "gesturegen.generation",
     "GestureStream": "gesturegen.generation",
     "stream_motion": "gesturegen.generation",
     "smooth_motion": "gesturegen.generation",
