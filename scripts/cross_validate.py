@@ -144,9 +144,16 @@ def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, st
             t0 = time.perf_counter()
             combined = combined.with_style_model(train(own_corpus, cfg, seed=train_seed, progress=False))
             seconds += time.perf_counter() - t0
-        q = holdout_quality(corpus, combined, seeds=range(gen_seeds))
-        out.append(_rows(fold, train_seed, "+".join(style_models) + " own", q, o, seconds))
-        models.append(combined)
+        name = "+".join(style_models) + " own"
+        if variance_gains:            # calibrated as the last variance row (as `gesturegen train` does)
+            gain = float(variance_gains[-1])
+            out.append(calibrated_row(combined, f"{name}, variance <= {gain:g}, calibrated", gain, pause_pose=True))
+        elif calibrate:
+            out.append(calibrated_row(combined, f"{name}, calibrated"))
+        else:
+            q = holdout_quality(corpus, combined, seeds=range(gen_seeds))
+            out.append(_rows(fold, train_seed, name, q, o, seconds))
+            models.append(combined)
     if voices:                        # the last row's model: the most calibrated one asked for
         out[-1].update(voice_columns(models[-1], voices, seeds=range(voice_seeds or gen_seeds), styles=voice_styles))
     if field:                         # the same model, as generated with each variant
