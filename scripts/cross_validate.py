@@ -111,7 +111,9 @@ def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, st
         took = time.perf_counter() - t0
         row = _rows(fold, train_seed, name, holdout_quality(corpus, calibrated, seeds=range(gen_seeds)), o,
                     seconds + took)
-        row.update(emphasis_scale=dict(calibrated.emphasis_scale), calibration=report)
+        # each style's scale where it acts (a style with a model of its own: in that model)
+        scales = {st: calibrated.for_style(st).emphasis_scale.get(st) for st in calibrated.styles}
+        row.update(emphasis_scale={st: v for st, v in scales.items() if v is not None}, calibration=report)
         if variance_report is not None:
             row["variance"] = variance_report
         models.append(calibrated)

@@ -178,3 +178,168 @@ def test_the_cli_generates_a_style_with_its_own_model_one_file_or_many(models, d
     assert len(files) == 2
     speech = next(f for f in files if f.stem == SPEECH)
     np.testing.assert_allclose(read_bvh(speech).values, want.values, atol=1e-3)
+
+
+# ---------------------------------------------------------------- every other entry point
+# The same property for each: what a combined model makes of a style with a model of its own
+# is what that model makes alone (bit for bit, or within the rounding the path adds).
+
+def test_many_files_over_pool_workers_are_the_style_models(models, wav):
+    _, own, combined = models
+    # one utterance a batch, so that the two batches go to two processes
+    pool = generate_many(combined, [wav, wav], seeds=[3, 4], style="Speech", workers=2, batch_size=1)
+    for seed, got in zip((3, 4), pool):
+        np.testing.assert_array_equal(got.values, generate(own, wav, seed=seed).values)   # a batch of one: exact
+
+
+def test_the_cluster_generates_a_style_with_its_own_model(models, data, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    _, own, combined = models
+    mdir, odir = combined.save(tmp_path / "model"), own.save(tmp_path / "own")
+    local = tmp_path / "local"
+    assert main(["generate", str(data / "speech"), str(data / "neutral"), "-o", f"{local}/", "--model", str(odir),
+                 "--seed", "2", "--workers", "1", "--batch-size", "1", "--quiet"]) == 0
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp",
+                                  dashboard_address=None, silence_logs=50) as lc:
+        out = tmp_path / "cluster"
+        assert main(["generate", str(data / "speech"), str(data / "neutral"), "-o", f"{out}/", "--model", str(mdir),
+                     "--style", "Speech", "--seed", "2", "--cluster", lc.scheduler_address, "--batch-size", "1",
+                     "--quiet"]) == 0
+    want = {p.relative_to(local): p.read_bytes() for p in local.rglob("*.bvh")}
+    assert len(want) == 2
+    assert {p.relative_to(out): p.read_bytes() for p in out.rglob("*.bvh")} == want      # byte-identical
+
+
+def test_serve_streams_the_style_a_client_asks_for_with_its_model(models, wav, tmp_path):
+    import asyncio
+
+    from _serve import running_server, stream_when_admitted
+
+    from gesturegen.audio.load import load_audio
+    from gesturegen.serve.client import encode
+
+    shared, own, combined = models
+    x, sr = load_audio(wav)
+    wire = encode(x[: 3 * sr], "float32")
+
+    def reference(model, **kw):
+        st = GestureStream(model, sr=sr, seed=5, **kw)
+        return np.concatenate([st.push(wire[a:a + sr // 10]) for a in range(0, wire.shape[0], sr // 10)]
+                              + [st.close()])
+
+    with running_server(workers=0, models={"default": str(combined.save(tmp_path / "m"))}) as srv:
+        got = {style: asyncio.run(stream_when_admitted(srv.urls[1], wire, sr, chunk_s=0.25,
+                                                       hello={"seed": 5, "style": style}))
+               for style in ("Speech", "Neutral")}
+    for style, want in (("Speech", reference(own)), ("Neutral", reference(shared, style="Neutral"))):
+        res = got[style]
+        assert res.complete and res.error is None and res.skeleton["style"] == style
+        assert res.values.shape == want.shape
+        np.testing.assert_allclose(res.values, want, rtol=2**-23, atol=1e-5)       # float32 on the wire
+    assert got["Speech"].skeleton["delay_s"] == pytest.approx(GestureStream(own, sr=sr).delay_s)
+
+
+def _take_rows(report: dict, recording: str) -> dict:
+    """What ``evaluate`` measured of the generated motion on one held-out take."""
+    whole = next(w for w in report["whole"] if w["recording"] == recording)
+    clips = [k for k, c in enumerate(report["clips"]) if c["recording"] == recording]
+    quality = next(t for t in report["model_checks"]["quality"]["takes"] if t["recording"] == recording)
+    return {"whole": whole["conditions"]["generated"],
+            "clips": {m: [v[k] for k in clips] for m, v in report["per_clip"]["generated"].items()},
+            "quality": quality["seeds"]}
+
+
+def test_evaluate_measures_a_style_with_its_own_model(data, models, tmp_path):
+    shared, own, combined = models
+    corpus_dir = quiet_build([data / "speech", data / "neutral"], holdout_s=2.0).save(tmp_path / "corpus")
+    reports = {}
+    for name, model in (("combined", combined), ("own", own), ("shared", shared)):
+        out = tmp_path / f"report-{name}"
+        assert main(["evaluate", str(corpus_dir), "--model", str(model.save(tmp_path / name)), "--clips", "4",
+                     "--clip-s", "1..1.5", "-o", str(out)]) == 0
+        reports[name] = json.loads((out / "report.json").read_text())
+    assert _take_rows(reports["combined"], SPEECH) == _take_rows(reports["own"], SPEECH)
+    neutral = next(w["recording"] for w in reports["combined"]["whole"] if w["recording"] != SPEECH)
+    assert _take_rows(reports["combined"], neutral) == _take_rows(reports["shared"], neutral)
+    assert _take_rows(reports["combined"], SPEECH) != _take_rows(reports["shared"], SPEECH)
+
+
+def test_evaluate_speech_measures_a_style_with_its_own_model(models, wav, tmp_path, capsys):
+    shared, own, combined = models
+    rows = {}
+    for name, model, style in (("combined", combined, ["--style", "Speech"]), ("own", own, []),
+                               ("shared", shared, ["--style", "Speech"])):
+        out = tmp_path / f"{name}.json"
+        assert main(["evaluate-speech", str(wav), "--model", str(model.save(tmp_path / name)), "--seeds", "0", "1",
+                     *style, "--json", str(out)]) == 0
+        rows[name] = json.loads(out.read_text())["rows"]
+    capsys.readouterr()
+    assert rows["combined"] == rows["own"]
+    assert rows["combined"] != rows["shared"]
+
+
+def test_study_build_generates_a_style_with_its_own_model(data, models, tmp_path, monkeypatch):
+    import importlib
+
+    from gesturegen.study import motions
+
+    study_build = importlib.import_module("gesturegen.study.build")      # the module, not the function
+
+    shared, own, combined = models
+    corpus_dir = quiet_build([data / "speech", data / "neutral"], holdout_s=2.0).save(tmp_path / "corpus")
+    made = []
+    real = motions.generated_arms
+
+    def recorded(corpus, model, audio, sr, seg, *, seed):
+        arms = real(corpus, model, audio, sr, seg, seed=seed)
+        made.append((seg.recording, seg.start_frame, seed, arms))
+        return arms
+
+    monkeypatch.setattr(study_build, "generated_arms", recorded)
+    monkeypatch.setattr(study_build, "render_video", lambda motions, path, **kw: path.write_bytes(b""))
+    got = {}
+    for name, model in (("combined", combined), ("own", own), ("shared", shared)):
+        made.clear()
+        assert main(["study", "build", str(corpus_dir), "--model", str(model.save(tmp_path / name)), "--clips", "2",
+                     "--clip-s", "1..1.5", "--seed", "3", "-o", str(tmp_path / f"study-{name}")]) == 0
+        got[name] = list(made)
+    assert {r for r, *_ in got["combined"]} == {SPEECH, "001_Neutral_0_x_1_0"}
+    for (rec, start, seed, arms), (rec_o, start_o, seed_o, arms_o), (rec_s, _, _, arms_s) in zip(
+            got["combined"], got["own"], got["shared"]):
+        assert (rec, start, seed) == (rec_o, start_o, seed_o) and rec == rec_s    # the same clips
+        np.testing.assert_array_equal(arms, arms_o if rec == SPEECH else arms_s)
+
+
+def test_the_training_script_gives_a_style_the_model_of_its_takes_alone(data, wav, tmp_path, monkeypatch, capsys):
+    import importlib.util
+    from pathlib import Path
+
+    from gesturegen.data.prepare import prepare
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "train_default_model.py"
+    spec = importlib.util.spec_from_file_location("train_default_model", script)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    monkeypatch.setattr(mod, "HOLDOUT_S", 2.0)              # the synthetic takes are 12 s
+    monkeypatch.setattr(mod, "QUALITY_SEEDS", (0,))
+    monkeypatch.setattr(mod, "fgd_encoder", lambda corpus, out: 0)
+    motion_only = tmp_path / "motion" / "002_Neutral_1_x_1_0.bvh"        # as the shipped data has, no speech
+    motion_only.parent.mkdir()
+    motion_only.write_bytes((data / "neutral" / "001_Neutral_0_x_1_0.bvh").read_bytes())
+    out = tmp_path / "model"
+    assert mod.main(["--data", str(data / "speech"), str(data / "neutral"), "--motion-only", str(motion_only),
+                     "--out", str(out), "--no-calibrate", "--style-model", "Speech", *SETS]) in (0, None)
+    capsys.readouterr()
+    back = GestureModel.load(out)
+    assert set(back.style_models) == {"Speech"} and back.for_style("Neutral") is back
+    assert [t["name"] for t in back.describe()["style_models"]["Speech"]["takes"]] == [SPEECH]
+    # the same model trained here on the Speech take alone, prepared as the script prepares it
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        alone = prepare([data / "speech" / f"{SPEECH}.bvh"], tmp_path / "alone", holdout_s=2.0, motion_only=[],
+                        segments="whole", fps=15.0, progress=False)
+    own = train(alone, tiny_config(crbm__epochs=3, fcrbm__epochs=3), seed=0, progress=False)
+    np.testing.assert_array_equal(generate(back, wav, seed=2, style="Speech").values,
+                                  generate(own, wav, seed=2).values)
