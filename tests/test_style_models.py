@@ -104,6 +104,22 @@ def test_the_info_command_names_the_style_model(models, tmp_path, capsys):
     assert "style model Speech: its own CRBM" in out and f"({SPEECH})" in out
 
 
+def test_the_info_command_gives_each_style_the_stages_generation_applies(models, tmp_path, capsys):
+    shared, own, combined = models
+    # the shared model's Speech entries are not used: its own model generates that style
+    model = (shared.with_emphasis_scale({"Neutral": 0.9, "Speech": 1.5}).with_pause_pace({"Speech": 0.5})
+             .with_style_model(own.with_emphasis_scale({"Speech": 1.3}).with_pause_pace({"Speech": 0.75})))
+    folder = model.save(tmp_path / "m")
+    assert main(["info", str(folder), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["emphasis_scale"] == {"Neutral": 0.9, "Speech": 1.3}
+    assert info["pause_pace"] == {"Speech": 0.75}
+    assert info["style_models"]["Speech"]["emphasis_scale"] == {"Speech": 1.3}
+    assert main(["info", str(folder)]) == 0
+    out = capsys.readouterr().out
+    assert "emphasis    Neutral x0.9, Speech x1.3 " in out and "pace        Speech x0.75 " in out
+
+
 @pytest.mark.parametrize("which, match", [
     ("shared", "exactly one style"),          # two styles
     ("combined", "exactly one style"),        # has style models of its own

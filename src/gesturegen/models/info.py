@@ -18,10 +18,27 @@ def model_info(path: str | os.PathLike) -> dict:
     ModelError
         When the folder is not a readable model.
     """
-    info = {"model": os.fspath(path), **GestureModel.load(path).describe()}
+    info = _stages_where_they_act({"model": os.fspath(path), **GestureModel.load(path).describe()})
     encoder = _fgd_encoder(Path(path) / FGD_ENCODER_FOLDER / "encoder.json")
     if encoder:
         info["fgd_encoder"] = encoder
+    return info
+
+
+# The stages calibrated per style (GestureModel.describe's keys); a style with a model of its
+# own is generated with that model's.
+STYLE_STAGES = ("emphasis_scale", "variance_gain", "pause_pose", "pause_pace")
+
+
+def _stages_where_they_act(info: dict) -> dict:
+    """``info`` with each style's stages as generation applies them: for a style with a model
+    of its own (``info["style_models"]``), that model's, not the shared model's."""
+    for style, sub in info.get("style_models", {}).items():
+        for key in STYLE_STAGES:
+            stages = {st: v for st, v in (info.get(key) or {}).items() if st != style}
+            if style in (sub.get(key) or {}):
+                stages[style] = sub[key][style]
+            info[key] = dict(sorted(stages.items()))
     return info
 
 
