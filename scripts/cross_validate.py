@@ -61,7 +61,10 @@ def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, st
     with ``calibrate`` the model calibrated) without the soft limit to the training range; and
     with ``style_models``
     (styles) the same model with, for each, a model trained on that style's pieces alone
-    (prepared in the same way) attached: how generation then makes those styles. Every row's
+    (prepared in the same way) attached: how generation then makes those styles (with
+    ``variance_gains``, calibrated as the last variance row is, as ``gesturegen train`` calibrates
+    a model with style models: each style's stages in the model that generates it; with only
+    ``calibrate``, its emphasis calibrated). Every row's
     one-step columns are the shared model's bottom layer (a style model's own is not measured).
     ``extra``: more takes (files or folders) that train in every fold whole (in ``fold.takes``
     with their style). ``voices``: speech files the last row's model (the most calibrated one
