@@ -61,7 +61,10 @@ def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, st
     with ``calibrate`` the model calibrated) without the soft limit to the training range; and
     with ``style_models``
     (styles) the same model with, for each, a model trained on that style's pieces alone
-    (prepared in the same way) attached: how generation then makes those styles. Every row's
+    (prepared in the same way) attached: how generation then makes those styles (with
+    ``variance_gains``, calibrated as the last variance row is, as ``gesturegen train`` calibrates
+    a model with style models: each style's stages in the model that generates it; with only
+    ``calibrate``, its emphasis calibrated). Every row's
     one-step columns are the shared model's bottom layer (a style model's own is not measured).
     ``extra``: more takes (files or folders) that train in every fold whole (in ``fold.takes``
     with their style). ``voices``: speech files the last row's model (the most calibrated one
@@ -111,7 +114,9 @@ def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, st
         took = time.perf_counter() - t0
         row = _rows(fold, train_seed, name, holdout_quality(corpus, calibrated, seeds=range(gen_seeds)), o,
                     seconds + took)
-        row.update(emphasis_scale=dict(calibrated.emphasis_scale), calibration=report)
+        # each style's scale where it acts (a style with a model of its own: in that model)
+        scales = {st: calibrated.for_style(st).emphasis_scale.get(st) for st in calibrated.styles}
+        row.update(emphasis_scale={st: v for st, v in scales.items() if v is not None}, calibration=report)
         if variance_report is not None:
             row["variance"] = variance_report
         models.append(calibrated)
@@ -144,9 +149,16 @@ def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, st
             t0 = time.perf_counter()
             combined = combined.with_style_model(train(own_corpus, cfg, seed=train_seed, progress=False))
             seconds += time.perf_counter() - t0
-        q = holdout_quality(corpus, combined, seeds=range(gen_seeds))
-        out.append(_rows(fold, train_seed, "+".join(style_models) + " own", q, o, seconds))
-        models.append(combined)
+        name = "+".join(style_models) + " own"
+        if variance_gains:            # calibrated as the last variance row (as `gesturegen train` does)
+            gain = float(variance_gains[-1])
+            out.append(calibrated_row(combined, f"{name}, variance <= {gain:g}, calibrated", gain, pause_pose=True))
+        elif calibrate:
+            out.append(calibrated_row(combined, f"{name}, calibrated"))
+        else:
+            q = holdout_quality(corpus, combined, seeds=range(gen_seeds))
+            out.append(_rows(fold, train_seed, name, q, o, seconds))
+            models.append(combined)
     if voices:                        # the last row's model: the most calibrated one asked for
         out[-1].update(voice_columns(models[-1], voices, seeds=range(voice_seeds or gen_seeds), styles=voice_styles))
     if field:                         # the same model, as generated with each variant
