@@ -1,30 +1,56 @@
 """Speech files in, motion (and preview) files out, for many files at once, on this machine's cores.
 
 A :class:`FileJob` is one input and its outputs. The jobs are batched as
-:func:`gesturegen.generation.pool.plan_batches` plans them, and each batch is one task
+:func:`gesturegen.generation.pool.plan_batches` plans them. A batch's chains run together in
+one process, in one set of matrix products; the bits of a file's frames depend on which
+files share its batch and where it sits in it (the products' kernels round a row by its
+place), so the plan depends on the files alone, never on the number of processes, and a file
+gets the same bytes with any number of them.
+
+On one process (and on a cluster, :mod:`.cluster`) each batch is one task
 (:func:`files_task`): Praat and labels, the batched chains, decoding, smoothing and the BVH
-text, and the preview video when asked, all in the worker that runs it. A task writes
-nothing: it returns each output's bytes, and the caller writes them, each to a temporary
-name renamed into place (:func:`write_result`). So an output exists whole or not at all,
-and a task that runs twice (a worker lost on a cluster, :mod:`.cluster`) still writes each
-file once. A bad file fails alone, as a :class:`FileResult` with its error; the others of its
-batch are computed exactly as without it.
+text, and the preview video when asked. Over several processes (:func:`generate_files`) a
+batch is three kinds of task, so that every process has work however few batches there are:
+each file's stages before the chains (Praat, labels) as a task of its own, the batch's chains
+as one task once all its files are prepared, and each file's stages after them (decoding,
+pauses, smoothing, the motion file and the preview) as a task of its own. The chains see the
+same inputs in the same order as in :func:`files_task`, so the bytes are the same.
+
+A task writes nothing: it returns each output's bytes, and the caller writes them, each to
+a temporary name renamed into place (:func:`write_result`). So an output exists whole or not
+at all, and a task that runs twice (a worker lost on a cluster) still writes each file once.
+A bad file fails alone, as a :class:`FileResult` with its error; the others of its batch are
+computed exactly as without it.
 """
 
 from __future__ import annotations
 
+import concurrent.futures as cf
+import contextlib
 import os
 import tempfile
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
 
 from .._atomic import atomic_open
 from ..audio.load import AUDIO_SUFFIXES
 from ..errors import ConfigError, GestureGenError
 from ..motion.formats import motion_bytes
-from .generate import generate_batch
-from .pool import BATCH_SIZE, audio_seconds, map_batches, plan_batches
+from .generate import _finish, _prepare, _Prepared, check_fps, check_pauses, generate_batch
+from .pool import (
+    BATCH_SIZE,
+    audio_seconds,
+    check_count,
+    in_worker,
+    map_batches,
+    plan_batches,
+    usable_cores,
+    worker_pool,
+)
 
 __all__ = ["AUDIO_SUFFIXES", "FileJob", "FileResult", "files_task", "file_batches", "write_result",
            "generate_files", "read_manifest", "find_speech"]
@@ -93,24 +119,168 @@ def files_task(model, jobs: Sequence[FileJob], options: dict) -> list[FileResult
         for job, where, motion in zip(jobs, paths, motions):
             if isinstance(motion, GestureGenError):
                 out.append(FileResult(job, error=_named(motion, job, where)))
-                continue
-            res = FileResult(job, n_frames=motion.n_frames, duration_s=motion.duration_s, fps=motion.fps)
-            try:
-                if job.video is not None:        # the video first: it is the step more likely to fail
-                    if render is None:
-                        raise ConfigError(job.video, "no renderer was given for preview videos")
-                    video = Path(tmp) / "preview.mp4"
-                    render(motion, where, video)
-                    res.outputs[job.video] = video.read_bytes()
-                    video.unlink()
-                if retarget is None:                  # BVH, glTF or VRMA by the suffix
-                    res.outputs[job.bvh] = motion_bytes(motion, job.bvh)
-                else:
-                    res.outputs[job.bvh] = retarget.motion_bytes(motion, job.bvh)
-            except GestureGenError as exc:
-                res = FileResult(job, error=_named(exc, job, where))
-            out.append(res)
+            else:
+                out.append(_outputs(job, motion, where, Path(tmp), render=render, retarget=retarget))
     return out
+
+
+def _outputs(job: FileJob, motion, where, scratch: Path, *, render, retarget) -> FileResult:
+    """A generated job's outputs as bytes (its preview rendered in ``scratch``), or its error."""
+    res = FileResult(job, n_frames=motion.n_frames, duration_s=motion.duration_s, fps=motion.fps)
+    try:
+        if job.video is not None:        # the video first: it is the step more likely to fail
+            if render is None:
+                raise ConfigError(job.video, "no renderer was given for preview videos")
+            video = scratch / "preview.mp4"
+            render(motion, where, video)
+            res.outputs[job.video] = video.read_bytes()
+            video.unlink()
+        if retarget is None:                  # BVH, glTF or VRMA by the suffix
+            res.outputs[job.bvh] = motion_bytes(motion, job.bvh)
+        else:
+            res.outputs[job.bvh] = retarget.motion_bytes(motion, job.bvh)
+    except GestureGenError as exc:
+        res = FileResult(job, error=_named(exc, job, where))
+    return res
+
+
+# ---------------------------------------------------------------- three kinds of task
+# Over several processes a batch is its files' preparations, its chains, and its files'
+# finishing (module docstring). Each step below is what generate_batch (and so files_task)
+# does at that point, with the same inputs; the options are resolved once (_steps_options).
+
+def _steps_options(model, options: dict) -> dict:
+    """``options`` as the three steps read them, checked once as :func:`generate_batch` checks
+    them, with its defaults filled in (raises what it raises)."""
+    generate_batch(model, [], seeds=[], **{k: v for k, v in options.items() if k not in ("render", "retarget")})
+    out = dict(sr=None, correlation="sample", smooth=True, style=None, pauses=None, fps=None, render=None,
+               retarget=None)
+    out.update(options)
+    if out["pauses"] is None:                 # generate_batch's default
+        out["pauses"] = check_pauses(model, retime=True, rest=None, style=out["style"])
+    out["fps"] = check_fps(model, out["fps"])
+    return out
+
+
+@contextlib.contextmanager
+def _speech_file(job: FileJob):
+    """The job's speech as a path: its own, or a scratch copy of its bytes."""
+    if not isinstance(job.speech, bytes):
+        yield job.speech
+        return
+    with tempfile.TemporaryDirectory(prefix="gesturegen-") as tmp:
+        yield _speech_path(job, Path(tmp))
+
+
+def _prepare_task(model, job: FileJob, o: dict):
+    """A file's stages before the chains: its :class:`_Prepared`, or its error (named as
+    :func:`files_task` names it)."""
+    with _speech_file(job) as where:
+        try:
+            return _prepare(model, where, sr=o["sr"], seed=job.seed, correlation=o["correlation"],
+                            seed_pose=o["pose"], style=o["style"])
+        except GestureGenError as exc:
+            return _named(exc, job, where)
+
+
+def _chains_task(model, prepared: list, o: dict) -> list:
+    """A batch's chains, together, as :func:`generate_batch` runs them: normalised frames
+    (T_i, C) per file of ``prepared`` (in the batch's order), None for a failed one."""
+    ok = [p for p in prepared if isinstance(p, _Prepared)]
+    if not ok:
+        return [None] * len(prepared)
+    if len(prepared) == 1:
+        p = ok[0]
+        return [model.generate_normalised(p.seed, p.labels, gibbs_steps=o["gibbs_steps"], rng=p.rng)]
+    stand_in = _Prepared(ok[0].labels, o["pose"], np.random.default_rng(0), ok[0].prosody)   # a row of its own
+    slots = [p if isinstance(p, _Prepared) else stand_in for p in prepared]
+    T = max(p.labels.shape[0] for p in slots)
+    labels = np.stack([np.concatenate([p.labels, np.repeat(p.labels[-1:], T - p.labels.shape[0], 0)])
+                       for p in slots])
+    z = model.generate_normalised(o["pose"], labels, gibbs_steps=o["gibbs_steps"], rng=[p.rng for p in slots])
+    return [z[i, : p.labels.shape[0]] if isinstance(p, _Prepared) else None for i, p in enumerate(prepared)]
+
+
+def _finish_task(model, item: tuple, o: dict) -> FileResult:
+    """A file's stages after the chains, ``item = (job, prosody, frames)``: its outputs' bytes."""
+    job, prosody, z = item
+    motion = _finish(model, z, smooth=o["smooth"], prosody=prosody, pauses=o["pauses"], fps=o["fps"])
+    with tempfile.TemporaryDirectory(prefix="gesturegen-") as tmp:
+        where = job.speech if not isinstance(job.speech, bytes) or job.video is None else _speech_path(job, Path(tmp))
+        return _outputs(job, motion, where, Path(tmp), render=o["render"], retarget=o["retarget"])
+
+
+def _run_steps(model, batches: list[list[FileJob]], options: dict, workers: int,
+               on_result: Callable[[FileResult], None]) -> list[list[FileResult]]:
+    """Every batch as its three kinds of task over ``workers`` processes; ``on_result`` as
+    each file is finished. The next task for a free process: a batch's chains as soon as its
+    files are prepared (they hold the batch's files back), else finishing when enough files
+    wait for it (a bounded backlog) or nothing is left to prepare, else preparing the next file."""
+    o = _steps_options(model, options)
+    prepared = [[None] * len(b) for b in batches]
+    missing = [len(b) for b in batches]
+    results: list[list] = [[None] * len(b) for b in batches]
+    to_prepare = deque((i, k) for i, b in enumerate(batches) for k in range(len(b)))
+    to_chain: deque = deque()
+    to_finish: deque = deque()
+    backlog = 2 * max(len(b) for b in batches)
+
+    def finished(i: int, k: int, res: FileResult) -> None:
+        results[i][k] = res
+        on_result(res)
+
+    with worker_pool(model, o, workers) as pool:
+        running: dict = {}
+
+        def submit_next() -> bool:
+            if to_chain:
+                i = to_chain.popleft()
+                fut = pool.submit(in_worker, _chains_task, prepared[i])
+                what = ("chains", i, None)
+            elif to_finish and (len(to_finish) >= backlog or not to_prepare):
+                i, k, item = to_finish.popleft()
+                fut, what = pool.submit(in_worker, _finish_task, item), ("finish", i, k)
+            elif to_prepare:
+                i, k = to_prepare.popleft()
+                fut, what = pool.submit(in_worker, _prepare_task, batches[i][k]), ("prepare", i, k)
+            else:
+                return False
+            running[fut] = what
+            return True
+
+        try:
+            while True:
+                while len(running) <= workers and submit_next():    # one ahead: no process waits on us
+                    pass
+                if not running:
+                    break
+                done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+                for fut in done:
+                    kind, i, k = running.pop(fut)
+                    value = fut.result()
+                    if kind == "prepare":
+                        prepared[i][k] = value
+                        missing[i] -= 1
+                        if missing[i] == 0:
+                            if any(isinstance(p, _Prepared) for p in prepared[i]):
+                                to_chain.append(i)
+                            else:
+                                for kk, err in enumerate(prepared[i]):
+                                    finished(i, kk, FileResult(batches[i][kk], error=err))
+                    elif kind == "chains":
+                        for kk, (p, z) in enumerate(zip(prepared[i], value)):
+                            if z is None:
+                                finished(i, kk, FileResult(batches[i][kk], error=p))
+                            else:
+                                to_finish.append((i, kk, (batches[i][kk], p.prosody, z)))
+                        prepared[i] = None
+                    else:
+                        finished(i, k, value)
+        except BaseException:
+            for fut in running:
+                fut.cancel()
+            raise
+    return results
 
 
 def file_batches(jobs: Sequence[FileJob], *, batch_size: int = BATCH_SIZE) -> list[list[FileJob]]:
@@ -129,21 +299,30 @@ def write_result(result: FileResult) -> None:
 def generate_files(model, jobs: Sequence[FileJob], *, options: dict, batch_size: int = BATCH_SIZE,
                    workers: int | None = None,
                    on_result: Callable[[FileResult], None] | None = None) -> list[FileResult]:
-    """Generate every job in batches over ``workers`` processes (default: one per core).
+    """Generate every job in batches over ``workers`` processes (default: one per core, never
+    more than there are jobs; 1: in this process, a batch at a time).
 
-    Each result's outputs are written as its batch finishes (a failed job writes nothing),
-    then it goes to ``on_result`` (a progress bar). Returns the results in job order.
+    Each result's outputs are written as it is finished (a failed job writes nothing), then it
+    goes to ``on_result`` (a progress bar). Returns the results in job order. The bytes of
+    every output are the same with any number of processes (module docstring).
     """
     batches = file_batches(jobs, batch_size=batch_size)
+    workers = min(usable_cores() if workers is None else check_count(workers, "workers"), len(jobs))
 
-    def done(_i, results: list[FileResult]) -> None:
-        for r in results:
-            if r.error is None:
-                write_result(r)
-            if on_result is not None:
-                on_result(r)
+    def done(r: FileResult) -> None:
+        if r.error is None:
+            write_result(r)
+        if on_result is not None:
+            on_result(r)
 
-    results = map_batches(files_task, model, batches, options, workers=workers, on_done=done)
+    if workers <= 1:
+        def batch_done(_i, rs: list[FileResult]) -> None:
+            for r in rs:
+                done(r)
+
+        results = map_batches(files_task, model, batches, options, workers=1, on_done=batch_done)
+    else:
+        results = _run_steps(model, batches, options, workers, done)
     return in_job_order(jobs, results)
 
 

@@ -12,6 +12,12 @@ products. This module plans the batches and spreads them over processes:
 - :func:`map_batches` runs a batch task in a pool of worker processes, one per core, each on
   one BLAS thread (:mod:`gesturegen.models.threads`): whole batches side by side, never one
   small product split over threads that wait for each other.
+- :func:`worker_pool` is such a pool for finer tasks (:mod:`.files` runs each file's stages
+  before and after the chains as tasks of their own, so that every process has work even
+  when the files make a single batch).
+
+Each process gets the model and the options once, when it starts (:func:`_init_worker`): a
+forked one inherits them, a spawned one unpickles them once; a task carries only its batch.
 """
 
 from __future__ import annotations
@@ -29,7 +35,8 @@ import soundfile as sf
 from ..errors import ConfigError
 from ..models.threads import model_blas_threads
 
-__all__ = ["BATCH_SIZE", "plan_batches", "map_batches", "usable_cores", "audio_seconds", "check_count"]
+__all__ = ["BATCH_SIZE", "plan_batches", "map_batches", "worker_pool", "in_worker", "usable_cores", "audio_seconds",
+           "check_count"]
 
 # Chains per batch. Per chain a (16, .) x (., .) product takes about a third of a mat-vec's
 # time; larger batches gain a little more per chain and leave cores idle on short lists
@@ -81,15 +88,17 @@ def plan_batches(seconds: Sequence[float], *, batch_size: int = BATCH_SIZE) -> l
 _WORKER: dict = {}
 
 
-def _init_worker(model) -> None:
-    """A pool process: keep the model, and one BLAS thread for all it runs."""
-    _WORKER["model"] = model
+def _init_worker(model, options) -> None:
+    """A pool process: keep the model and the options, and one BLAS thread for all it runs."""
+    _WORKER["model"], _WORKER["options"] = model, options
     _WORKER["blas"] = model_blas_threads()
     _WORKER["blas"].__enter__()        # for the life of the process
 
 
-def _in_worker(task: Callable, batch, options):
-    return task(_WORKER["model"], batch, options)
+def in_worker(task: Callable, arg):
+    """In a process of :func:`worker_pool`: ``task(model, arg, options)`` with the process's own
+    model and options."""
+    return task(_WORKER["model"], arg, _WORKER["options"])
 
 
 def _context():
@@ -98,6 +107,14 @@ def _context():
     # each); elsewhere (macOS, Windows) the platform's default, spawn
     fork = "fork" in multiprocessing.get_all_start_methods() and sys.platform.startswith("linux")
     return multiprocessing.get_context("fork" if fork else None)
+
+
+def worker_pool(model, options, workers: int) -> cf.ProcessPoolExecutor:
+    """``workers`` processes, each holding ``model`` and ``options`` from its start and running
+    one BLAS thread; ``pool.submit(in_worker, task, arg)`` runs ``task(model, arg, options)``
+    in one of them (``task`` a module-level function). Use it as a context manager."""
+    return cf.ProcessPoolExecutor(max_workers=check_count(workers, "workers"), mp_context=_context(),
+                                  initializer=_init_worker, initargs=(model, options))
 
 
 def map_batches(task: Callable, model, batches: Sequence, options, *, workers: int | None = None,
@@ -124,9 +141,8 @@ def map_batches(task: Callable, model, batches: Sequence, options, *, workers: i
                 if on_done is not None:
                     on_done(i, results[i])
         return results
-    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=_context(), initializer=_init_worker,
-                                initargs=(model,)) as pool:
-        futures = {pool.submit(_in_worker, task, b, options): i for i, b in enumerate(batches)}
+    with worker_pool(model, options, workers) as pool:
+        futures = {pool.submit(in_worker, task, b): i for i, b in enumerate(batches)}
         try:
             for fut in cf.as_completed(futures):
                 i = futures[fut]
