@@ -4,8 +4,9 @@
 BVH files, measured in one run:
 
 1. one by one: :func:`gesturegen.generation.generate` + :func:`write_bvh` per file, in this process;
-2. all cores: :func:`gesturegen.generation.files.generate_files` (batches of 16 over one worker
-   process per core), what ``gesturegen generate *.wav -o dir/`` runs;
+2. all cores: :func:`gesturegen.generation.files.generate_files` (batches of 16, their files'
+   stages and their chains over one worker process per core), what ``gesturegen generate *.wav
+   -o dir/`` runs (benchmarks/bench_workers.py sets 1 against 2 processes);
 3. a local Dask cluster of 2 worker processes (one thread each): the same batches through
    :func:`gesturegen.generation.cluster.generate_files_on_cluster`; its files are compared byte
    for byte with run 2's;
@@ -97,8 +98,7 @@ def run(*, model: str | Path | None = None, files: int = FILES, seconds: float =
         assert all(x.error is None for x in results)
         local = _files(out)
         r["one_by_one"] = {"seconds": one, "realtime_factor": speech_s / one}
-        r["all_cores"] = {"seconds": many, "realtime_factor": speech_s / many, "workers": min(usable_cores(),
-                                                                                               -(-files // BATCH_SIZE))}
+        r["all_cores"] = {"seconds": many, "realtime_factor": speech_s / many, "workers": min(usable_cores(), files)}
         r["all_cores_over_one_by_one"] = one / many
         r["meets_goal"] = speech_s / many >= GOAL_REALTIME
         r["goal_realtime"] = GOAL_REALTIME

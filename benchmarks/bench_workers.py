@@ -8,8 +8,8 @@ other processes falls on both alike; medians are reported. Each run's CPU second
 process, or its workers) over wall seconds times the processes says how busy the processes
 were: below 1 they waited, for work or for a core that someone else held.
 
-The same alternation of a fixed pure-Python loop in 1 and N processes measures what the
-machine gives at that moment: the best speed-up any work could reach (on a shared machine,
+A fixed pure-Python loop in 1 and N processes, in the same alternation, measures what the
+machine gives meanwhile: the best speed-up any work could reach (on a shared machine,
 often well below N). The outputs of the 1 and N runs are compared byte for byte.
 
     .venv/bin/python benchmarks/bench_workers.py [--model DIR] [--files 64 16] [--seconds 15]
@@ -76,17 +76,14 @@ def _alternate(runs: dict, repeats: int) -> dict:
                 "busy": statistics.median(busy[k]), "runs_s": v} for k, v in wall.items()}
 
 
-def _machine(workers: int, repeats: int, loop: int) -> dict:
+def _control_run(processes: int, workers: int, loop: int):
+    """The control: ``workers`` loops of ``loop`` steps on ``processes`` processes."""
     ctx = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else None)
 
-    def run(n: int):
-        def go():
-            with ctx.Pool(n) as pool:
-                pool.map(_control, [loop] * workers, chunksize=1)
-        return go
-
-    t = _alternate({"1": (1, run(1)), str(workers): (workers, run(workers))}, repeats)
-    return {"timings": t, "speedup": t["1"]["median_s"] / t[str(workers)]["median_s"]}
+    def go():
+        with ctx.Pool(processes) as pool:
+            pool.map(_control, [loop] * workers, chunksize=1)
+    return go
 
 
 def run(*, model: str | Path | None = None, files: tuple[int, ...] = FILES, seconds: float = SECONDS,
@@ -100,29 +97,33 @@ def run(*, model: str | Path | None = None, files: tuple[int, ...] = FILES, seco
                    render=None)
     r = {"benchmark": "workers", "seconds_each": seconds, "workers": workers, "batch_size": BATCH_SIZE,
          "repeats": repeats, "goal_speedup_64_files": GOAL_SPEEDUP, "machine": machine_info(), "runs": {}}
-    r["machine_control"] = _machine(workers, repeats, control_loop)
     with tempfile.TemporaryDirectory(prefix="bench-workers-") as tmp:
         tmp = Path(tmp)
-        for n in files:
+        runs = {"control 1": (1, _control_run(1, workers, control_loop)),
+                f"control {workers}": (workers, _control_run(workers, workers, control_loop))}
+        outs: dict = {}
+        batches = {}
+        for n in files:                    # every run in one alternation: the control beside the files
             speech = tmp / f"in{n}"
             speech.mkdir()
             paths = _write_inputs(speech, n, seconds)
-            outs: dict = {}
-
-            def generating(w: int, n=n, paths=paths, outs=outs):
-                def go():
+            batches[n] = len(file_batches(_jobs(paths, tmp), batch_size=BATCH_SIZE))
+            for w in (1, workers):
+                def go(n=n, w=w, paths=paths):
                     out = tmp / f"out{n}-{w}"
                     out.mkdir(exist_ok=True)
                     results = generate_files(gm, _jobs(paths, out), options=options, workers=w)
                     assert all(x.error is None for x in results)
-                    outs[w] = _files(out)
-                return go
-
-            t = _alternate({"1": (1, generating(1)), str(workers): (workers, generating(workers))}, repeats)
-            r["runs"][str(n)] = {"files": n, "speech_s": n * seconds,
-                                 "batches": len(file_batches(_jobs(paths, tmp), batch_size=BATCH_SIZE)),
-                                 "timings": t, "speedup": t["1"]["median_s"] / t[str(workers)]["median_s"],
-                                 "byte_identical": outs[1] == outs[workers], "outputs": len(outs[1])}
+                    outs[n, w] = _files(out)
+                runs[f"{n} files {w}"] = (w, go)
+        t = _alternate(runs, repeats)
+    r["machine_control"] = {"timings": {"1": t["control 1"], str(workers): t[f"control {workers}"]},
+                            "speedup": t["control 1"]["median_s"] / t[f"control {workers}"]["median_s"]}
+    for n in files:
+        one, many = t[f"{n} files 1"], t[f"{n} files {workers}"]
+        r["runs"][str(n)] = {"files": n, "speech_s": n * seconds, "batches": batches[n],
+                             "timings": {"1": one, str(workers): many}, "speedup": one["median_s"] / many["median_s"],
+                             "byte_identical": outs[n, 1] == outs[n, workers], "outputs": len(outs[n, 1])}
     r["load_average_end"] = list(os.getloadavg())
     if "64" in r["runs"]:
         r["meets_goal"] = r["runs"]["64"]["speedup"] >= GOAL_SPEEDUP

@@ -39,8 +39,9 @@ __all__ = ["BATCH_SIZE", "plan_batches", "map_batches", "worker_pool", "in_worke
            "check_count"]
 
 # Chains per batch. Per chain a (16, .) x (., .) product takes about a third of a mat-vec's
-# time; larger batches gain a little more per chain and leave cores idle on short lists
-# (benchmarks/bench_batch.py).
+# time; larger batches gain a little more per chain and, where a batch is one task
+# (map_batches), leave cores idle on short lists (benchmarks/bench_batch.py). Many files
+# keep every core busy whatever the batches (.files).
 BATCH_SIZE = 16
 
 
