@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import contextlib
+import dataclasses
 import os
 import tempfile
 from collections import deque
@@ -40,7 +41,7 @@ from .._atomic import atomic_open
 from ..audio.load import AUDIO_SUFFIXES
 from ..errors import ConfigError, GestureGenError
 from ..motion.formats import motion_bytes
-from .generate import _finish, _prepare, _Prepared, check_fps, check_pauses, generate_batch
+from .generate import check_fps, check_pauses, finish_frames, generate_batch, prepare_speech
 from .pool import (
     BATCH_SIZE,
     audio_seconds,
@@ -173,12 +174,12 @@ def _speech_file(job: FileJob):
 
 
 def _prepare_task(model, job: FileJob, o: dict):
-    """A file's stages before the chains: its :class:`_Prepared`, or its error (named as
-    :func:`files_task` names it)."""
+    """A file's stages before the chains (:func:`~.generate.prepare_speech`), or its error
+    (named as :func:`files_task` names it)."""
     with _speech_file(job) as where:
         try:
-            return _prepare(model, where, sr=o["sr"], seed=job.seed, correlation=o["correlation"],
-                            seed_pose=o["pose"], style=o["style"])
+            return prepare_speech(model, where, sr=o["sr"], seed=job.seed, correlation=o["correlation"],
+                                  pose=o["pose"], style=o["style"])
         except GestureGenError as exc:
             return _named(exc, job, where)
 
@@ -186,25 +187,25 @@ def _prepare_task(model, job: FileJob, o: dict):
 def _chains_task(model, prepared: list, o: dict) -> list:
     """A batch's chains, together, as :func:`generate_batch` runs them: normalised frames
     (T_i, C) per file of ``prepared`` (in the batch's order), None for a failed one."""
-    ok = [p for p in prepared if isinstance(p, _Prepared)]
+    ok = [p for p in prepared if not isinstance(p, GestureGenError)]
     if not ok:
         return [None] * len(prepared)
     if len(prepared) == 1:
         p = ok[0]
         return [model.generate_normalised(p.seed, p.labels, gibbs_steps=o["gibbs_steps"], rng=p.rng)]
-    stand_in = _Prepared(ok[0].labels, o["pose"], np.random.default_rng(0), ok[0].prosody)   # a row of its own
-    slots = [p if isinstance(p, _Prepared) else stand_in for p in prepared]
+    stand_in = dataclasses.replace(ok[0], seed=o["pose"], rng=np.random.default_rng(0))   # a row of its own
+    slots = [stand_in if isinstance(p, GestureGenError) else p for p in prepared]
     T = max(p.labels.shape[0] for p in slots)
     labels = np.stack([np.concatenate([p.labels, np.repeat(p.labels[-1:], T - p.labels.shape[0], 0)])
                        for p in slots])
     z = model.generate_normalised(o["pose"], labels, gibbs_steps=o["gibbs_steps"], rng=[p.rng for p in slots])
-    return [z[i, : p.labels.shape[0]] if isinstance(p, _Prepared) else None for i, p in enumerate(prepared)]
+    return [None if isinstance(p, GestureGenError) else z[i, : p.labels.shape[0]] for i, p in enumerate(prepared)]
 
 
 def _finish_task(model, item: tuple, o: dict) -> FileResult:
     """A file's stages after the chains, ``item = (job, prosody, frames)``: its outputs' bytes."""
     job, prosody, z = item
-    motion = _finish(model, z, smooth=o["smooth"], prosody=prosody, pauses=o["pauses"], fps=o["fps"])
+    motion = finish_frames(model, z, smooth=o["smooth"], prosody=prosody, pauses=o["pauses"], fps=o["fps"])
     with tempfile.TemporaryDirectory(prefix="gesturegen-") as tmp:
         where = job.speech if not isinstance(job.speech, bytes) or job.video is None else _speech_path(job, Path(tmp))
         return _outputs(job, motion, where, Path(tmp), render=o["render"], retarget=o["retarget"])
@@ -262,7 +263,7 @@ def _run_steps(model, batches: list[list[FileJob]], options: dict, workers: int,
                         prepared[i][k] = value
                         missing[i] -= 1
                         if missing[i] == 0:
-                            if any(isinstance(p, _Prepared) for p in prepared[i]):
+                            if not all(isinstance(p, GestureGenError) for p in prepared[i]):
                                 to_chain.append(i)
                             else:
                                 for kk, err in enumerate(prepared[i]):

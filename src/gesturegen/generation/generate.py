@@ -549,6 +549,21 @@ def generate_batch(model, audios: Sequence, *, sr: int | None = None, seeds: Seq
             if isinstance(p, _Prepared) else p for i, p in enumerate(prepared)]
 
 
+def prepare_speech(model, audio, *, sr: int | None = None, seed, correlation="sample", pose: np.ndarray,
+                   style: str | None = None):
+    """The stages of :func:`generate_batch` before the chains, for one utterance (Praat, labels):
+    what its chain needs (``labels``, ``seed``, ``rng``) and ``prosody``, as generate_batch
+    prepares them (for callers that run the chains in another process, :mod:`.files`)."""
+    return _prepare(model, audio, sr=sr, seed=seed, correlation=correlation, seed_pose=pose, style=style)
+
+
+def finish_frames(model, z: np.ndarray, *, smooth: bool | str, prosody: Prosody, pauses: Pauses,
+                  fps: float | None = None) -> Motion:
+    """The stages of :func:`generate_batch` after the chains, for one utterance: its normalised
+    frames ``z`` (T, C) to a :class:`Motion`, as generate_batch finishes them."""
+    return _finish(model, z, smooth=smooth, prosody=prosody, pauses=pauses, fps=fps)
+
+
 def _batch_task(model, batch: list, options: dict) -> list:
     """One batch of :func:`generate_many` (run by :func:`gesturegen.generation.pool.map_batches`)."""
     audios, seeds = zip(*batch)
