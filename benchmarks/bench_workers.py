@@ -6,7 +6,10 @@ generate *.wav -o dir/ --workers N`` runs after loading the model, for 64 files 
 batches of 16) and 16 files (one batch): runs alternate 1, N, 1, N, ... so that the load of
 other processes falls on both alike; medians are reported. Each run's CPU seconds (this
 process, or its workers) over wall seconds times the processes says how busy the processes
-were: below 1 they waited, for work or for a core that someone else held.
+were: below 1 they waited, for work or for a core that someone else held. Above 1 for one
+process: Praat's pitch analysis runs on threads of its own (on 2 cores it keeps about 1.7
+busy), so one process already uses more than a core for part of each file, and N processes
+gain less than N times on that part.
 
 A fixed pure-Python loop in 1 and N processes, in the same alternation, measures what the
 machine gives meanwhile: the best speed-up any work could reach (on a shared machine,
