@@ -310,42 +310,62 @@ def generate_batch(model, audios: Sequence, *, sr: int | None = None, seeds: Seq
                    options: GenerationOptions) -> list[Motion | GestureGenError]:
     """Generate for one batch of utterances, their chains advancing together.
 
-    The per-file stages run one utterance after the other; the loop runs every chain of the
-    batch in the same matrix products. Returns, per utterance in order, its :class:`Motion`,
-    or the :class:`GestureGenError` that stopped it (naming the file). A failed utterance
-    keeps its place in the batch with a stand-in chain whose frames are dropped, so the
-    others are computed exactly as they would be without the failure. One utterance alone is
-    exactly :func:`generate`. ``model`` is the one that generates the options' style
+    Three steps, which :mod:`.files` also runs as tasks of their own over processes: each
+    utterance's speech (:func:`prepare_speech`), the batch's chains in the same matrix
+    products (:func:`batch_chains`), and each utterance's stages after them
+    (:func:`finish_frames`). Returns, per utterance in order, its :class:`Motion`, or the
+    :class:`GestureGenError` that stopped it (naming the file). A failed utterance keeps its
+    place in the batch with a stand-in chain whose frames are dropped, so the others are
+    computed exactly as they would be without the failure. One utterance alone is exactly
+    :func:`generate`. ``model`` is the one that generates the options' style
     (``options.model_for(model)``: :func:`generate_many` passes it).
     """
     if options.model_for(model) is not model:
         raise ConfigError("model", f"the style {options.style!r} has a model of its own: "
                                    f"pass options.model_for(model)")
-    pose = options.seed_pose
-    prepared: list = []
-    for a, s in zip(audios, seeds):
-        try:
-            prepared.append(_prepare(model, a, sr=sr, seed=s, correlation=options.correlation, seed_pose=pose,
-                                     style=options.style))
-        except GestureGenError as exc:
-            named = exc.path is None and isinstance(a, (str, os.PathLike))
-            prepared.append(type(exc)(a, exc.message) if named else exc)
+    prepared = [prepare_speech(model, a, sr=sr, seed=s, options=options) for a, s in zip(audios, seeds)]
+    frames = batch_chains(model, prepared, options)
+    return [p if z is None else finish_frames(model, z, p.prosody, options) for p, z in zip(prepared, frames)]
+
+
+def prepare_speech(model, audio, *, sr: int | None = None, seed, options: GenerationOptions):
+    """The step of :func:`generate_batch` before the chains, for one utterance (Praat, labels):
+    what its chain needs (``labels``, ``seed``, ``rng``) and its ``prosody``; or the
+    :class:`GestureGenError` that stops it (naming the file), returned, not raised."""
+    try:
+        return _prepare(model, audio, sr=sr, seed=seed, correlation=options.correlation, seed_pose=options.seed_pose,
+                        style=options.style)
+    except GestureGenError as exc:
+        named = exc.path is None and isinstance(audio, (str, os.PathLike))
+        return type(exc)(audio, exc.message) if named else exc
+
+
+def batch_chains(model, prepared: Sequence, options: GenerationOptions) -> list[np.ndarray | None]:
+    """The step of :func:`generate_batch` that runs the chains: every prepared utterance's
+    chain in the same matrix products, padded to the longest by repeating its last label
+    frame (a chain never looks ahead, so the padding changes no frame kept); the normalised
+    frames (T_i, C) per utterance, None for a failed one (:func:`prepare_speech`'s error)."""
     ok = [p for p in prepared if isinstance(p, _Prepared)]
     if not ok:
-        return prepared
+        return [None] * len(prepared)
     k = options.gibbs_steps
     if len(prepared) == 1:
         p = ok[0]
-        return [run_offline(model, model.generate_normalised(p.seed, p.labels, gibbs_steps=k, rng=p.rng),
-                            p.prosody, options.stages)]
+        return [model.generate_normalised(p.seed, p.labels, gibbs_steps=k, rng=p.rng)]
+    pose = options.seed_pose
     stand_in = _Prepared(ok[0].labels, pose, np.random.default_rng(0), ok[0].prosody)   # a row of its own
     slots = [p if isinstance(p, _Prepared) else stand_in for p in prepared]
     T = max(p.labels.shape[0] for p in slots)
     labels = np.stack([np.concatenate([p.labels, np.repeat(p.labels[-1:], T - p.labels.shape[0], 0)])
                        for p in slots])
     z = model.generate_normalised(pose, labels, gibbs_steps=k, rng=[p.rng for p in slots])
-    return [run_offline(model, z[i, : p.labels.shape[0]], p.prosody, options.stages)
-            if isinstance(p, _Prepared) else p for i, p in enumerate(prepared)]
+    return [z[i, : p.labels.shape[0]] if isinstance(p, _Prepared) else None for i, p in enumerate(prepared)]
+
+
+def finish_frames(model, z: np.ndarray, prosody: Prosody, options: GenerationOptions) -> Motion:
+    """The step of :func:`generate_batch` after the chains, for one utterance: every stage
+    after the model (:func:`~gesturegen.generation.stages.run_offline`) on its frames ``z``."""
+    return run_offline(model, z, prosody, options.stages)
 
 
 def _batch_task(model, batch: list, options: GenerationOptions, *, sr: int | None = None) -> list:
