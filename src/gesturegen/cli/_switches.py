@@ -23,4 +23,4 @@ def add_stage_switches(parser: argparse.ArgumentParser) -> None:
 
 def stage_switches(args: argparse.Namespace) -> dict:
     """The switches' values as :func:`gesturegen.generation.generation_options` takes them."""
-    return {option: getattr(args, f"stage_{option}") for option in SWITCHES}
+    return {option: getattr(args, f"stage_{option}") for option, switch in SWITCHES.items() if switch.flags}

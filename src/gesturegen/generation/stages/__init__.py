@@ -61,20 +61,18 @@ class StageSettings:
         return ((s, v) for s, v in zip(STAGES, self.values) if v is not None)
 
 
-def stage_settings(model, record, *, start_at_rest: bool = True, fps=None, **switches) -> StageSettings:
+def stage_settings(model, record, *, start_at_rest: bool = True, **switches) -> StageSettings:
     """The settings of every stage for the style of ``record``
     (:meth:`~gesturegen.models.GestureModel.style_record`), ``model`` the one that generates
     it; ``switches``: the stages' options by name (:data:`SWITCHES`; a missing one takes
-    its default), each checked here; ``fps``: the output frame rate (None: the model's
-    ``output_fps``). ConfigError for an unknown switch or a bad value."""
+    its default; ``fps``, the output frame rate, None for the model's ``output_fps``), each
+    checked here. ConfigError for an unknown switch or a bad value."""
     unknown = sorted(set(switches) - set(SWITCHES))
     if unknown:
         raise ConfigError(unknown[0], f"not a stage's option; the options are {', '.join(sorted(SWITCHES))}")
     values = []
     for stage in STAGES:
-        if stage is frame_rate.STAGE:
-            value = frame_rate.check_fps(model, fps)
-        elif stage.switch is None:
+        if stage.switch is None:
             value = True
         else:
             value = stage.switch.check(switches.get(stage.switch.option, stage.switch.default))
@@ -129,7 +127,7 @@ def stage_table() -> str:
     """The stages in order as a Markdown table (docs/design.md shows it; a test keeps the two equal)."""
     rows = ["| # | stage | acts on | what it does | switch | live |", "| --- | --- | --- | --- | --- | --- |"]
     for i, s in enumerate(STAGES, 1):
-        flags = ", ".join(f"`{f[0]}`" for f in s.switch.flags) if s.switch else s.option_text or "always"
+        flags = s.option_text or (", ".join(f"`{f[0]}`" for f in s.switch.flags) if s.switch else "always")
         rows.append(f"| {i} | {s.name} | {s.acts_on} | {s.does} | {flags} | {'yes' if s.live else 'no'} |")
     return "\n".join(rows)
 

@@ -16,7 +16,7 @@ from scipy.interpolate import CubicSpline
 from ...data.channels import rotation_channel_index, unwrap_degrees
 from ...errors import ConfigError
 from ...motion.types import Motion
-from .stage import Choice, Offline, Stage
+from .stage import Choice, Offline, Stage, Switch
 
 __all__ = ["STAGE", "check_fps", "at_frame_rate"]
 
@@ -63,7 +63,7 @@ def at_frame_rate(motion: Motion, fps: float) -> Motion:
 
 
 def _settings(choice: Choice):
-    return choice.value
+    return check_fps(choice.model, choice.value)      # None: the model's output frame rate
 
 
 def _offline(fps, motion: Motion, _run: Offline) -> Motion:
@@ -72,4 +72,4 @@ def _offline(fps, motion: Motion, _run: Offline) -> Motion:
 
 STAGE = Stage(name="frame_rate", does="resamples the motion to the output frame rate (a cubic spline per channel)",
               acts_on="motion", settings=_settings, offline=_offline, live=None,
-              option_text="`--fps F`")
+              switch=Switch("fps", None, lambda v: v, ()), option_text="`--fps F`")

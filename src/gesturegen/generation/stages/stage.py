@@ -33,7 +33,8 @@ class Switch:
     ``option`` is the keyword of :func:`~gesturegen.generation.generate` and of
     :func:`~gesturegen.generation.stages.generation_options`, with ``default``; ``check`` turns
     a value into the stage's setting (ConfigError for a bad one). ``flags`` are the command
-    line's: ``(flag, the value it sets, help)``; several flags of one switch exclude each other.
+    line's: ``(flag, the value it sets, help)``; several flags of one switch exclude each other;
+    none for an option the command line gives a value of its own (``--fps F``).
     """
 
     option: str
@@ -90,8 +91,8 @@ class Stage:
     ``settings(choice)``: the settings this utterance runs with, None for off;
     ``offline(settings, x, Offline)``: the stage on a whole utterance;
     ``live(settings, Live)``: a :class:`Stepper`, None for a stage a stream does not run;
-    ``switch``: None for a stage that always runs (``option_text``: how the docs name the
-    option that sets it, if it has one).
+    ``switch``: None for a stage that always runs; ``option_text``: how the docs name an
+    option that is not a flag of its own (``--fps F``).
     """
 
     name: str
