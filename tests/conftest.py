@@ -124,26 +124,37 @@ def speech_wav(two_styles):
 # Damaged copies of a saved folder, for the tests that every reader of one refuses them with
 # the file named (tests/test_bad_input.py through the CLI, tests/test_hfcrbm.py through
 # GestureModel.load).
-def bad_model_dirs(good: Path, folder: Path) -> dict[str, tuple[Path, Path]]:
-    """Damaged copies of a model folder; name -> (model folder, file the error must name)."""
+def _damaged_folder(good: Path, folder: Path, stem: str) -> tuple[dict, object, dict]:
+    """The damage every saved folder (``stem.npz`` + ``stem.json``) is refused for: its npz
+    missing, garbage or cut in half, and no folder at all. Returns those cases (name ->
+    (folder, file the error must name)), a function that copies ``good`` under a name, and
+    the good folder's arrays (for the cases each kind adds)."""
     folder.mkdir(parents=True, exist_ok=True)
-    out = {}
+    npz = f"{stem}.npz"
 
     def copy(name):
         d = folder / name
         shutil.copytree(good, d)
         return d
 
-    d = copy("no_npz"); (d / "model.npz").unlink(); out["missing_npz"] = (d, d / "model.npz")      # noqa: E702
-    d = copy("no_json"); (d / "model.json").unlink(); out["missing_json"] = (d, d / "model.json")  # noqa: E702
-    d = copy("garbage_npz"); (d / "model.npz").write_bytes(b"\x00garbage" * 50)                    # noqa: E702
-    out["garbage_npz"] = (d, d / "model.npz")
+    out = {}
+    d = copy("no_npz"); (d / npz).unlink(); out["missing_npz"] = (d, d / npz)                   # noqa: E702
+    d = copy("garbage_npz"); (d / npz).write_bytes(b"\x00garbage" * 50)                           # noqa: E702
+    out["garbage_npz"] = (d, d / npz)
     d = copy("truncated_npz")
-    data = (d / "model.npz").read_bytes()
-    (d / "model.npz").write_bytes(data[: len(data) // 2])
-    out["truncated_npz"] = (d, d / "model.npz")
-    with np.load(good / "model.npz", allow_pickle=False) as z:
+    data = (d / npz).read_bytes()
+    (d / npz).write_bytes(data[: len(data) // 2])
+    out["truncated_npz"] = (d, d / npz)
+    out["does_not_exist"] = (folder / "nowhere", folder / "nowhere")
+    with np.load(good / npz, allow_pickle=False) as z:
         arrays = {k: z[k] for k in z.files}
+    return out, copy, arrays
+
+
+def bad_model_dirs(good: Path, folder: Path) -> dict[str, tuple[Path, Path]]:
+    """Damaged copies of a model folder; name -> (model folder, file the error must name)."""
+    out, copy, arrays = _damaged_folder(good, folder, "model")
+    d = copy("no_json"); (d / "model.json").unlink(); out["missing_json"] = (d, d / "model.json")  # noqa: E702
     d = copy("pickle_npz")
     np.savez(d / "model.npz", **{**arrays, "crbm_W": np.array([{"evil": 1}, None], dtype=object)})
     out["pickle_npz"] = (d, d / "model.npz")
@@ -176,33 +187,15 @@ def bad_model_dirs(good: Path, folder: Path) -> dict[str, tuple[Path, Path]]:
     f = folder / "a_file"
     f.write_text("not a folder")
     out["is_a_file"] = (f, f)
-    out["does_not_exist"] = (folder / "nowhere", folder / "nowhere")
     return out
 
 
 def bad_corpus_dirs(good: Path, folder: Path) -> dict[str, tuple[Path, Path]]:
     """Damaged copies of a corpus folder; name -> (corpus folder, file the error must name)."""
-    folder.mkdir(parents=True, exist_ok=True)
-    out = {}
-
-    def copy(name):
-        d = folder / name
-        shutil.copytree(good, d)
-        return d
-
-    d = copy("no_npz"); (d / "corpus.npz").unlink(); out["missing_npz"] = (d, d / "corpus.npz")   # noqa: E702
-    d = copy("garbage_npz"); (d / "corpus.npz").write_bytes(b"\x00garbage" * 50)                 # noqa: E702
-    out["garbage_npz"] = (d, d / "corpus.npz")
-    d = copy("truncated_npz")
-    data = (d / "corpus.npz").read_bytes()
-    (d / "corpus.npz").write_bytes(data[: len(data) // 2])
-    out["truncated_npz"] = (d, d / "corpus.npz")
-    with np.load(good / "corpus.npz", allow_pickle=False) as z:
-        arrays = {k: z[k] for k in z.files}
+    out, copy, arrays = _damaged_folder(good, folder, "corpus")
     d = copy("pickle_npz")
     np.savez(d / "corpus.npz", **{**arrays, "mean": np.array([object()], dtype=object)})
     out["pickle_npz"] = (d, d / "corpus.npz")
     d = copy("bad_json"); (d / "corpus.json").write_text("{")                                    # noqa: E702
     out["bad_json"] = (d, d / "corpus.json")
-    out["does_not_exist"] = (folder / "nowhere", folder / "nowhere")
     return out

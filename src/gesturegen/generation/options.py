@@ -9,7 +9,9 @@ the stream, none of which checks it again.
 
 from __future__ import annotations
 
+import inspect
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -90,16 +92,17 @@ def generation_options(model, *, style: str | None = None, correlation="sample",
     return GenerationOptions(record.style, correlation, k, seed_frames(m, initial_pose), stages)
 
 
-def options_or(model, options: GenerationOptions | None, defaults: dict, keywords: dict) -> GenerationOptions:
-    """``options`` when a caller gives them (the ``keywords`` then at their ``defaults``),
-    else :func:`generation_options` made from the keywords: how every entry point takes
-    either. ConfigError for options of another type, or for both."""
+def options_or(model, options: GenerationOptions | None, keywords: dict, *, of: Callable) -> GenerationOptions:
+    """``options`` when a caller of the entry point ``of`` gives them (the ``keywords`` then
+    at ``of``'s defaults), else :func:`generation_options` made from the keywords: how every
+    entry point takes either. ConfigError for options of another type, or for both."""
     if options is None:
         return generation_options(model, **keywords)
     if not isinstance(options, GenerationOptions):
         raise ConfigError("options", f"expected GenerationOptions, got {type(options).__name__}")
+    params = inspect.signature(of).parameters
     for key, value in keywords.items():
-        default = defaults[key]
+        default = params[key].default
         if not (value is default or (type(value) is type(default) and value == default)):
             raise ConfigError(key, "give either options or the keywords, not both")
     return options

@@ -52,10 +52,6 @@ from .stages.speech import LiveSpeech
 
 __all__ = ["GestureStream", "stream_motion"]
 
-# GestureStream's keywords that make a GenerationOptions, and their defaults
-_STREAM_DEFAULTS = dict(correlation="random", style=None, initial_pose=None, gibbs_steps=GIBBS_STEPS, smooth=True,
-                        retime=True, rest=None, emphasis=True, variance=True, limit=True)
-
 # stream_motion pushes a recording in pieces of this length, as a microphone callback might
 PIECE_S = 0.1
 
@@ -143,7 +139,7 @@ class GestureStream:
                 continue
             if not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(v) or v < 0:
                 raise ConfigError(key, f"must be a number of seconds >= 0, got {v!r}")
-        options = options_or(model, options, _STREAM_DEFAULTS, dict(
+        options = options_or(model, options, of=GestureStream, keywords=dict(
             correlation=correlation, style=style, initial_pose=initial_pose, gibbs_steps=gibbs_steps, smooth=smooth,
             retime=retime, rest=rest, emphasis=emphasis, variance=variance, limit=limit))
         self.style = options.style
