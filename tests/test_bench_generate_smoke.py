@@ -4,18 +4,17 @@ benchmark itself."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
 from pathlib import Path
+
+from _scripts import load_script
 
 BENCH = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_generate.py"
 HELLO = Path(__file__).resolve().parents[1] / "examples" / "hello.wav"
 
 
 def test_bench_generate_runs_on_the_shipped_model():
-    spec = importlib.util.spec_from_file_location("bench_generate", BENCH)
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = load_script(BENCH, "bench_generate")
     assert bench.default_model_dir() is not None          # the package ships its default model
     out = bench.run(wav=HELLO, seconds=3.0, reps=1, batch=2)
     assert out["n_frames"] == round(3.0 * out["fps"])

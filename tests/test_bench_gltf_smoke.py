@@ -3,16 +3,15 @@ speed belongs to the benchmark itself."""
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
+
+from _scripts import load_script
 
 BENCH_DIR = Path(__file__).resolve().parents[1] / "benchmarks"
 
 
 def test_bench_gltf_runs(zeggs_bvh):
-    spec = importlib.util.spec_from_file_location("bench_gltf", BENCH_DIR / "bench_gltf.py")
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = load_script(BENCH_DIR / "bench_gltf.py", "bench_gltf")
     out = bench.run_benchmark(zeggs_bvh, repeats=1)
     assert out["n_frames"] == 1800 and out["n_joints"] == 75
     assert set(out["timings"]) >= {"write_glb", "write_gltf", "animation_samples"}

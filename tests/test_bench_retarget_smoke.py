@@ -3,16 +3,15 @@ timing is asserted: speed belongs to the benchmark itself."""
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
+
+from _scripts import load_script
 
 BENCH_DIR = Path(__file__).resolve().parents[1] / "benchmarks"
 
 
 def test_bench_retarget_runs(zeggs_bvh, tmp_path):
-    spec = importlib.util.spec_from_file_location("bench_retarget", BENCH_DIR / "bench_retarget.py")
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = load_script(BENCH_DIR / "bench_retarget.py", "bench_retarget")
     out = bench.run_benchmark(zeggs_bvh, repeats=1, profiles=("mixamo", "unreal"))
     assert out["n_frames"] == 1800 and out["n_joints"] == 75
     assert set(out["timings"]) == {f"{p}/{m}" for p in ("mixamo", "unreal") for m in ("retarget", "write_glb",

@@ -3,20 +3,18 @@ server subprocess with threads). No timing is asserted: speed belongs to the ben
 
 from __future__ import annotations
 
-import importlib.util
 import math
 from pathlib import Path
 
 import pytest
+from _scripts import load_script
 
 BENCH_DIR = Path(__file__).resolve().parents[1] / "benchmarks"
 HELLO = Path(__file__).resolve().parents[1] / "examples" / "hello.wav"
 
 
 def test_bench_serve_latency_phase_runs():
-    spec = importlib.util.spec_from_file_location("bench_serve", BENCH_DIR / "bench_serve.py")
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = load_script(BENCH_DIR / "bench_serve.py", "bench_serve")
     if bench.default_model_dir() is None:
         pytest.skip("the package has no default model")
     from gesturegen.serve.client import encode
@@ -36,9 +34,7 @@ def test_bench_serve_latency_phase_runs():
 
 def test_bench_serve_counts_vmc_bundles():
     """With --vmc, the phase says what the server sent and what arrived at the counting socket."""
-    spec = importlib.util.spec_from_file_location("bench_serve", BENCH_DIR / "bench_serve.py")
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = load_script(BENCH_DIR / "bench_serve.py", "bench_serve")
     if bench.default_model_dir() is None:
         pytest.skip("the package has no default model")
     from gesturegen.serve.client import encode

@@ -3,18 +3,17 @@ asserted: speed belongs to the benchmark itself."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
 from pathlib import Path
+
+from _scripts import load_script
 
 BENCH_DIR = Path(__file__).resolve().parents[1] / "benchmarks"
 HELLO = Path(__file__).resolve().parents[1] / "examples" / "hello.wav"
 
 
 def test_bench_stream_runs_on_the_shipped_model():
-    spec = importlib.util.spec_from_file_location("bench_stream", BENCH_DIR / "bench_stream.py")
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = load_script(BENCH_DIR / "bench_stream.py", "bench_stream")
     assert bench.default_model_dir() is not None          # the package ships its default model
     out = bench.run(wav=HELLO, seconds=3.0, chunk_ms=100.0)
     assert out["frames"] == round(3.0 * out["fps"])

@@ -3,23 +3,18 @@ in its own style, and speech without motion measured for every fold's model."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
 import soundfile as sf
-from _models_synthetic import TINY
+from _scripts import TINY_SETS, load_script
 from _synthetic_pairs import GESTURES, SR, _tone_bursts, _write_pair
 
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "cross_validate.py"
-SETS = [x for k, v in {**TINY, "crbm.epochs": 2, "fcrbm.epochs": 2}.items() for x in ("--set", f"{k}={v}")]
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("cross_validate", SCRIPT)
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
-    return script
+    return load_script(SCRIPT, "cross_validate")
 
 
 def test_extra_take_trains_whole_and_voices_are_measured(tmp_path, capsys):
@@ -34,7 +29,7 @@ def test_extra_take_trains_whole_and_voices_are_measured(tmp_path, capsys):
     assert _script().main(["--data", str(tmp_path / "data"), "--folds", "1", "--fold-s", "2", "--holdout-s", "2",
                            "--fps", "15", "--gen-seeds", "1", "--whole-takes", "--extra-takes", str(extra),
                            "--extra-style", "Second", "--voices", str(tmp_path / "voices"), str(hello),
-                           "--voice-styles", "Second", "Absent", "--json", str(out), *SETS]) == 0
+                           "--voice-styles", "Second", "Absent", "--json", str(out), *TINY_SETS]) == 0
     printed = capsys.readouterr().out
     res = json.loads(out.read_text())
     (row,) = res["rows"]

@@ -3,24 +3,19 @@ field measures on the validation blocks, as generated and as each variant genera
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 from pathlib import Path
 
 import pytest
-from _models_synthetic import TINY
+from _scripts import TINY_SETS, load_script
 from _synthetic_pairs import _write_pair
 
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "cross_validate.py"
-SETS = [x for k, v in {**TINY, "crbm.epochs": 2, "fcrbm.epochs": 2}.items() for x in ("--set", f"{k}={v}")]
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("cross_validate", SCRIPT)
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
-    return script
+    return load_script(SCRIPT, "cross_validate")
 
 
 def test_parse_variant():
@@ -50,7 +45,7 @@ def test_field_measures_per_take_and_variant(tmp_path, capsys, monkeypatch):
     out = tmp_path / "cv.json"
     assert _script().main(["--data", str(tmp_path / "data"), "--folds", "1", "--fold-s", "4", "--holdout-s", "2",
                            "--fps", "15", "--gen-seeds", "1", "--whole-takes", "--field",
-                           "--gen-variants", "smooth=off", "gibbs=2,spread=off", "--json", str(out), *SETS]) == 0
+                           "--gen-variants", "smooth=off", "gibbs=2,spread=off", "--json", str(out), *TINY_SETS]) == 0
     printed = capsys.readouterr().out
     (row,) = json.loads(out.read_text())["rows"]
     (take,) = row["field"]

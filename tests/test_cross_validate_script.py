@@ -4,22 +4,17 @@ figures change."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
-from _models_synthetic import TINY
+from _scripts import TINY_SETS, load_script
 from _synthetic_pairs import _write_pair
 
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "cross_validate.py"
-SETS = [x for k, v in {**TINY, "crbm.epochs": 2, "fcrbm.epochs": 2}.items() for x in ("--set", f"{k}={v}")]
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("cross_validate", SCRIPT)
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
-    return script
+    return load_script(SCRIPT, "cross_validate")
 
 
 def test_style_models_change_only_their_styles_rows(tmp_path, capsys):
@@ -28,7 +23,7 @@ def test_style_models_change_only_their_styles_rows(tmp_path, capsys):
     out = tmp_path / "cv.json"
     assert _script().main(["--data", str(tmp_path / "data"), "--folds", "2", "--fold-s", "2", "--holdout-s", "2",
                            "--fps", "15", "--gen-seeds", "1", "--style-model", "Speech", "--whole-takes",
-                           "--json", str(out), *SETS]) == 0
+                           "--json", str(out), *TINY_SETS]) == 0
     printed = capsys.readouterr().out
     assert "15 fps" in printed and "| mean | | Speech own |" in printed
     res = json.loads(out.read_text())
@@ -52,7 +47,7 @@ def test_the_variance_and_the_limit_rows(tmp_path, capsys):
     assert _script().main(["--data", str(tmp_path / "data"), "--folds", "1", "--fold-s", "2", "--holdout-s", "2",
                            "--fps", "15", "--gen-seeds", "1", "--whole-takes", "--calibrate-emphasis",
                            "--emphasis-scales", "1.0", "--without-limit", "--variance-gains", "1.1",
-                           "--json", str(out), *SETS]) == 0
+                           "--json", str(out), *TINY_SETS]) == 0
     capsys.readouterr()
     res = json.loads(out.read_text())
     assert [r["model"] for r in res["rows"]] == ["shared", "calibrated", "shared, no limit", "calibrated, no limit",
@@ -75,7 +70,7 @@ def test_a_style_model_is_calibrated_as_the_variance_rows_are(tmp_path, capsys):
     out = tmp_path / "cv.json"
     assert _script().main(["--data", str(tmp_path / "data"), "--folds", "1", "--fold-s", "2", "--holdout-s", "2",
                            "--fps", "15", "--gen-seeds", "1", "--whole-takes", "--emphasis-scales", "1.0",
-                           "--variance-gains", "1.1", "--style-model", "Speech", "--json", str(out), *SETS]) == 0
+                           "--variance-gains", "1.1", "--style-model", "Speech", "--json", str(out), *TINY_SETS]) == 0
     capsys.readouterr()
     res = json.loads(out.read_text())
     assert [r["model"] for r in res["rows"]] == ["shared", "variance <= 1.1, calibrated",

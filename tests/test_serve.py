@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import asyncio
 import http.client
-import importlib.util
 import json
 import os
 import signal
@@ -19,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _scripts import load_script
 from _serve import running_server, stream_when_admitted, until
 
 from gesturegen.audio.load import load_audio
@@ -28,9 +28,7 @@ from gesturegen.serve.client import encode, stream_speech
 REPO = Path(__file__).resolve().parents[1]
 HELLO = REPO / "examples" / "hello.wav"
 # Bad clients of the benchmark, reused here (one home for them)
-_spec = importlib.util.spec_from_file_location("bench_serve", REPO / "benchmarks" / "bench_serve.py")
-bench_serve = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(bench_serve)
+bench_serve = load_script(REPO / "benchmarks" / "bench_serve.py", "bench_serve")
 
 LIMITS = dict(idle_timeout_s=3.0, send_timeout_s=2.0, max_message_bytes=64 * 1024, max_queued_s=2.0,
               socket_buffer_bytes=8192, close_timeout_s=3.0)

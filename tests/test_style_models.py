@@ -8,6 +8,7 @@ import json
 import numpy as np
 import pytest
 from _models_synthetic import TINY, tiny_config
+from _scripts import load_script
 from _synthetic_pairs import SPEECH_TAKE, quiet_build, two_style_pairs
 
 from gesturegen.cli import main
@@ -327,15 +328,12 @@ def test_study_build_generates_a_style_with_its_own_model(data, models, tmp_path
 
 
 def test_the_training_script_gives_a_style_the_model_of_its_takes_alone(data, wav, tmp_path, monkeypatch, capsys):
-    import importlib.util
     from pathlib import Path
 
     from gesturegen.data.prepare import prepare
 
     script = Path(__file__).resolve().parents[1] / "scripts" / "train_default_model.py"
-    spec = importlib.util.spec_from_file_location("train_default_model", script)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_script(script, "train_default_model")
     monkeypatch.setattr(mod, "HOLDOUT_S", 2.0)              # the synthetic takes are 12 s
     monkeypatch.setattr(mod, "QUALITY_SEEDS", (0,))
     monkeypatch.setattr(mod, "fgd_encoder", lambda corpus, out: 0)

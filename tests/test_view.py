@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import base64
 import hashlib
-import importlib.util
 import json
 import posixpath
 import re
@@ -19,6 +18,7 @@ import numpy as np
 import pytest
 import soundfile as sf
 from _pages import moving_motion
+from _scripts import load_script
 from test_bad_input import assert_error, cli
 
 from gesturegen.errors import GLTFError
@@ -131,10 +131,7 @@ def test_a_gltf_file_is_checked_and_served_as_it_is(files, shipped_model, tmp_pa
 
 
 def _vendor_script():
-    spec = importlib.util.spec_from_file_location("vendor_three", ROOT / "scripts" / "vendor_three.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script(ROOT / "scripts" / "vendor_three.py", "vendor_three")
 
 
 def test_vendor_script_follows_relative_imports(tmp_path):

@@ -1,8 +1,9 @@
 // What the pages of `gesturegen study serve` share: talking to the server (`api`), showing
 // one section (`show`) and the participant's id's key in this browser; and, for the
 // human-likeness page and the pairs page, starting and resuming, the progress bar and posting
-// an answer (`init`, `submit`). The ranking page (app.js) keeps its own flow on `api` and `show`. The server decides the order and the next unanswered item; a page
-// only shows it (its `render(next)`) and collects the answer.
+// an answer (`init`, `submit`). The ranking page (app.js) keeps its own flow on `api` and
+// `show`. The server decides the order and the next unanswered item; a page only shows it
+// (its `render(next)`) and collects the answer.
 "use strict";
 
 window.GGStudy = (function () {
