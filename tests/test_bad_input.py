@@ -235,6 +235,12 @@ def test_render_rejects_bad_bvh(world, capsys, out, kind):
     fails_cleanly(capsys, out, ["render", world["bvh"], path, "-o", out / "v.mp4"], path)
 
 
+@pytest.mark.parametrize("kind", ["truncated_motion", "garbled", "nan_value", "zero_frames", "non_utf8", "binary"])
+def test_mirror_rejects_bad_bvh(world, capsys, out, kind):
+    path = world["bvhs"][kind]
+    fails_cleanly(capsys, out, ["mirror", path, "-o", out / "m.bvh"], path)
+
+
 @pytest.mark.parametrize("kind", ["truncated_motion", "nan_value", "zero_frames", "non_utf8"])
 def test_plot_prosody_rejects_bad_bvh(world, capsys, out, kind):
     path = world["bvhs"][kind]
@@ -469,6 +475,7 @@ def test_every_command_rejects_an_unwritable_output(world, capsys, tmp_path):
         commands = [
             ["plot-prosody", world["speech"], "-o", target.with_suffix(".png")],
             ["render", world["bvh"], "-o", target.with_suffix(".mp4")],
+            ["mirror", world["bvh"], "-o", target.with_suffix(".bvh")],
             ["prepare", world["data"], "-o", target],
             ["train", world["corpus"], "--quiet", "-o", target],
             ["generate", world["speech"], "--model", world["model"], "--quiet", "-o", target.with_suffix(".bvh")],

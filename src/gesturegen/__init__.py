@@ -39,6 +39,7 @@ _LAZY = {
     "write_motion": "gesturegen.motion.formats",
     "retarget": "gesturegen.motion.retarget",
     "load_target": "gesturegen.motion.retarget",
+    "mirror_motion": "gesturegen.motion.mirror",
     "Rig": "gesturegen.motion.rig",
     "load_audio": "gesturegen.audio.load",
     "extract_prosody": "gesturegen.audio.prosody",

@@ -22,6 +22,7 @@ COMMANDS = (
     "generate",
     "retarget",
     "render",
+    "mirror",
     "prepare",
     "train",
     "evaluate",

@@ -15,9 +15,10 @@ implemented here:
 * a take's **style** comes from a take map (:func:`read_take_map`), else from the ZEGGS name
   pattern ``NNN_Style_...`` (``067_Speech_2_x_1_0`` -> ``Speech``), else the map's default
   style (``"default"``);
-* a take whose name holds ``_mirror_`` is the **mirror** of the take named without it
-  (ZEGGS: ``001_Neutral_0_mirror_x_1_0`` mirrors ``001_Neutral_0_x_1_0``), or of the take a
-  map names; when that original is in the corpus the mirror follows its split.
+* a take whose name holds ``_mirror_`` or ends in ``_mirror`` is the **mirror** of the take
+  named without it (ZEGGS: ``001_Neutral_0_mirror_x_1_0`` mirrors ``001_Neutral_0_x_1_0``;
+  ``gesturegen mirror`` writes ``my_take_mirror`` for ``my_take``), or of the take a map
+  names; when that original is in the corpus the mirror follows its split.
 
 A take map is a TOML file::
 
@@ -80,8 +81,12 @@ def style_from_name(name: str) -> str | None:
 
 
 def mirrored_stem(stem: str) -> str | None:
-    """The stem of the take a ``_mirror_`` stem mirrors (``a_mirror_b`` -> ``a_b``), else None."""
-    return stem.replace(MIRROR_MARK, "_", 1) if MIRROR_MARK in stem else None
+    """The stem of the take a mirror's stem names (``a_mirror_b`` -> ``a_b``, ``a_mirror`` ->
+    ``a``), else None."""
+    if MIRROR_MARK in stem:
+        return stem.replace(MIRROR_MARK, "_", 1)
+    end = MIRROR_MARK.rstrip("_")
+    return stem[:-len(end)] if stem.endswith(end) and len(stem) > len(end) else None
 
 
 def _check_style(style, *, path, what: str) -> str:
