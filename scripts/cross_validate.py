@@ -171,7 +171,7 @@ def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, st
 
 
 VARIANT_KEYS = {"smooth": ("on", "off", "paper"), "gibbs": None, "limit": ("on", "off"), "spread": ("on", "off")}
-FIELD_COLUMNS = ("r", "fid_k", "fid_g", "fgd", "bc", "div_k", "div_fgd")
+FIELD_COLUMNS = ("r", "fid_k", "fid_g", "fgd", "bc", "div_k", "div_fgd", "accel")
 
 
 def parse_variant(text: str) -> dict:
@@ -222,9 +222,10 @@ def field_columns(corpus, model, *, variants, gen_seeds: int, encoder_seed: int 
     ``encoder_seed``), each generated motion over ``gen_seeds`` seeds (stretch k with seed
     s + k; the measures averaged over the seeds) and its synchrony r over the same seeds
     (r as :func:`~gesturegen.evaluation.quality.holdout_quality` measures it; the person
-    elsewhere's, their own speech's, is left to the caller: NaN here). Returns ``{"field": {take:
-    {condition: {column: value}}}, "encoder_sha256"}`` with the columns of
-    :data:`FIELD_COLUMNS`."""
+    elsewhere's, their own speech's, is left to the caller: NaN here), and ``accel``: its
+    largest wrist acceleration over the training motion's largest (the smoothing stage's
+    threshold; the largest over the seeds). Returns ``{"field": {take: {condition: {column:
+    value}}}, "encoder_sha256"}`` with the columns of :data:`FIELD_COLUMNS`."""
     from gesturegen.defaults import GIBBS_STEPS
     from gesturegen.evaluation import metrics as M
     from gesturegen.evaluation.encoder import train_encoder
@@ -238,6 +239,7 @@ def field_columns(corpus, model, *, variants, gen_seeds: int, encoder_seed: int 
         style_options,
     )
     from gesturegen.generation import generator_for
+    from gesturegen.generation.stages.smoothing import wrist_acceleration
     from gesturegen.motion.types import Motion
 
     encoder = train_encoder(corpus, seed=encoder_seed)
@@ -249,14 +251,19 @@ def field_columns(corpus, model, *, variants, gen_seeds: int, encoder_seed: int 
         pos = M.wrist_positions(Motion(corpus.skeleton, values, 1.0 / fps), list(corpus.wrist_joints))
         return float(clip_metrics(pos, ref, st["intensity_db"], noise_floor_db=st["noise_floor_db"], **kw)["sync_r"])
 
+    def accel(values: np.ndarray) -> float:   # the largest wrist acceleration, over the training motion's
+        pos = M.wrist_positions(Motion(corpus.skeleton, values, 1.0 / fps), list(corpus.wrist_joints))
+        return float(wrist_acceleration(pos, fps=fps).max() / corpus.max_wrist_accel)
+
     fps = float(corpus.fps)
     r_of = {c: {st["recording"]: sync_r(st, st["values"][c]) for st in stretches}
             for c in ("original", "mismatched", "segment_selection") if all(c in st["values"] for st in stretches)}
+    accel_of = {c: {st["recording"]: accel(st["values"][c]) for st in stretches} for c in r_of}
     for v in runs:
         m = variant_model(model, v)
         steps = v["gibbs_steps"] or GIBBS_STEPS
         generate = generator_for(m)
-        r_of[v["name"]] = {}
+        r_of[v["name"]], accel_of[v["name"]] = {}, {}
         for k, st in enumerate(stretches):
             options, _ = style_options(m, st.get("style"))
             audio, sr = st["audio"]
@@ -266,6 +273,8 @@ def field_columns(corpus, model, *, variants, gen_seeds: int, encoder_seed: int 
                 values = fit_length(np.asarray(gen.values, dtype=np.float64), st["n_frames"])
                 st["values"][f"{v['name']}#{s}"] = values
                 rs.append(sync_r(st, values))
+                accel_of[v["name"]][st["recording"]] = max(accel_of[v["name"]].get(st["recording"], 0.0),
+                                                           accel(values))
             r_of[v["name"]][st["recording"]] = float(np.mean(rs))
     conds = ["original", "mismatched", "segment_selection",
              *[f"{v['name']}#{s}" for v in runs for s in range(gen_seeds)]]
@@ -280,16 +289,18 @@ def field_columns(corpus, model, *, variants, gen_seeds: int, encoder_seed: int 
     out = {}
     for take in f["takes"]:
         name, rows = take["recording"], take["rows"]
-        got = {c: dict(cols({m: x["mean"] for m, x in rows[c].items()}), r=r_of[c][name])
+        got = {c: dict(cols({m: x["mean"] for m, x in rows[c].items()}), r=r_of[c][name], accel=accel_of[c][name])
                for c in ("mismatched", "segment_selection") if c in rows}
-        got["original"] = {"r": r_of["original"][name], "bc": rows["original"]["bc"]["mean"],
+        got["original"] = {"r": r_of["original"][name], "accel": accel_of["original"][name],
+                           "bc": rows["original"]["bc"]["mean"],
                            "div_k": rows["original"]["div_k"]["mean"],
                            "div_fgd": rows["original"].get("div_fgd", {}).get("mean", float("nan"))}
         if take.get("elsewhere"):
             got["elsewhere"] = dict(cols(take["elsewhere"]["median"]), r=float("nan"))   # r: run_fold's
         for v in runs:
             per = [cols({m: x["mean"] for m, x in rows[f"{v['name']}#{s}"].items()}) for s in range(gen_seeds)]
-            got[v["name"]] = dict({c: _finite_mean(p[c] for p in per) for c in per[0]}, r=r_of[v["name"]][name])
+            got[v["name"]] = dict({c: _finite_mean(p[c] for p in per) for c in per[0]}, r=r_of[v["name"]][name],
+                                  accel=accel_of[v["name"]][name])
         out[name] = got
     return {"field": out, "encoder_sha256": encoder.sha256}
 
