@@ -103,6 +103,12 @@ def test_a_skeleton_that_cannot_be_mirrored_is_refused(rng):
         channels = list(sk.channels)
         channels[sk.index("LeftHand")] = ("Zrotation", "Xrotation")
         mirror_motion(_random_motion(Skeleton(sk.names, sk.parents, sk.offsets, channels), rng))
+    with pytest.raises(BVHError, match="different orders"):
+        sk = _skeleton()
+        channels = list(sk.channels)
+        channels[sk.index("LeftHand")] = ("Zrotation", "Xrotation")
+        channels[sk.index("RightHand")] = ("Xrotation", "Zrotation")
+        mirror_motion(_random_motion(Skeleton(sk.names, sk.parents, sk.offsets, channels), rng))
     with pytest.raises(BVHError, match="X, Y or Z"):
         mirror_motion(_random_motion(_skeleton(), rng), axis="W")
 

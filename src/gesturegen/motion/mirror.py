@@ -136,6 +136,9 @@ def mirror_motion(motion: Motion, *, axis: str | None = None) -> Motion:
             flip = (along == axis) if kind == "position" else (along != axis)
             out[:, first[j] + c] = (0.0 - column) if flip else column
         if _order(sk.channels[j]) != _order(sk.channels[k]):
+            if len(_order(sk.channels[j])) != 3:
+                raise BVHError(None, f"joints {sk.names[j]!r} and {sk.names[k]!r} are partners but turn "
+                                     "about their axes in different orders, with fewer than three rotations")
             cols_j, cols_k = (_rotation_columns(sk, i, first) for i in (j, k))
             out[:, cols_j] = _reordered(values[:, cols_k], _order(sk.channels[k]), _order(sk.channels[j]), axis)
     return motion.with_values(out)
