@@ -23,7 +23,8 @@ SMPL-X ``.npz`` is retargeted onto the corpus's skeleton); ``--voices`` measures
 models on speech without motion (other voices) as ``evaluate-speech`` does. ``--field``
 measures every fold's last model as the field measures (as ``gesturegen evaluate`` does, on
 the validation blocks), and ``--gen-variants`` the same model generated otherwise (without
-the smoothing, more Gibbs steps, without the range limit or the pose spread), not retrained.
+the smoothing, more Gibbs steps, without the range limit or the pose spread, with another
+stroke strength), not retrained.
 """
 
 from __future__ import annotations
@@ -170,7 +171,8 @@ def run_fold(fold, *, cfg, train_seed: int, gen_seeds: int, prepare_kw: dict, st
     return out
 
 
-VARIANT_KEYS = {"smooth": ("on", "off", "paper"), "gibbs": None, "limit": ("on", "off"), "spread": ("on", "off")}
+VARIANT_KEYS = {"smooth": ("on", "off", "paper"), "gibbs": None, "limit": ("on", "off"), "spread": ("on", "off"),
+                "emphasis": None}
 FIELD_COLUMNS = ("r", "fid_k", "fid_g", "fgd", "bc", "div_k", "div_fgd", "accel")
 
 
@@ -178,15 +180,24 @@ def parse_variant(text: str) -> dict:
     """A generation variant of ``--gen-variants``: comma-separated ``KEY=VALUE`` from
     ``smooth=on|off|paper``, ``gibbs=N`` (Gibbs steps per frame), ``limit=on|off`` (the soft
     limit to the training range), ``spread=on|off`` (the variance compensation, the pose
-    spread); what is not named stays as the model has it. Returns ``{"name", "smooth",
-    "gibbs_steps", "limit", "spread"}``; ValueError names what is wrong."""
-    out = {"name": text, "smooth": True, "gibbs_steps": None, "limit": True, "spread": True}
+    spread), ``emphasis=X`` (every style's stroke strength X instead of its calibrated one);
+    what is not named stays as the model has it. Returns ``{"name", "smooth", "gibbs_steps",
+    "limit", "spread", "emphasis"}``; ValueError names what is wrong."""
+    out = {"name": text, "smooth": True, "gibbs_steps": None, "limit": True, "spread": True, "emphasis": None}
     for part in text.split(","):
         key, sep, value = part.strip().partition("=")
         if not sep or key not in VARIANT_KEYS:
             raise ValueError(f"{part!r}: expected KEY=VALUE with KEY one of {', '.join(VARIANT_KEYS)}")
         allowed = VARIANT_KEYS[key]
-        if allowed is None:
+        if key == "emphasis":
+            try:
+                strength = float(value)
+            except ValueError:
+                strength = 0.0
+            if not (np.isfinite(strength) and strength > 0):
+                raise ValueError(f"{part!r}: an emphasis strength is a number > 0")
+            out["emphasis"] = strength
+        elif allowed is None:
             try:
                 steps = int(value)
             except ValueError:
@@ -205,7 +216,10 @@ def parse_variant(text: str) -> dict:
 
 def variant_model(model, variant: dict):
     """``model`` as ``variant`` (:func:`parse_variant`) generates: without its range limit,
-    without its variance compensation, as asked (its training and calibration otherwise kept)."""
+    without its variance compensation, with another stroke strength, as asked (its training
+    and calibration otherwise kept)."""
+    if variant.get("emphasis") is not None:
+        model = model.with_emphasis_scale({st: variant["emphasis"] for st in model.styles})
     if not variant["limit"]:
         model = model.with_feature_range(None)
     if not variant["spread"]:
@@ -554,7 +568,8 @@ def main(argv=None) -> int:
                          "elsewhere")
     ap.add_argument("--gen-variants", nargs="+", default=[], metavar="KEY=VALUE[,KEY=VALUE]",
                     help="with --field, the same model also generated with each variant, not retrained: "
-                         "smooth=on|off|paper, gibbs=N, limit=on|off, spread=on|off (the variance compensation)")
+                         "smooth=on|off|paper, gibbs=N, limit=on|off, spread=on|off (the variance compensation), "
+                         "emphasis=X (every style's stroke strength)")
     ap.add_argument("--json", type=Path, default=None, help="write the rows and settings here (after every fold)")
     args = ap.parse_args(argv)
     try:

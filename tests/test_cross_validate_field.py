@@ -19,13 +19,22 @@ def _script():
     return load_script(SCRIPT, "cross_validate")
 
 
+def test_a_variant_sets_every_styles_stroke_strength(styles_model):
+    cv = _script()
+    strong = cv.variant_model(styles_model, cv.parse_variant("emphasis=2.5"))
+    assert len(styles_model.styles) == 2 and all(strong.emphasis_scale[s] == 2.5 for s in styles_model.styles)
+    kept = cv.variant_model(styles_model, cv.parse_variant("smooth=off"))
+    assert dict(kept.emphasis_scale) == dict(styles_model.emphasis_scale) != dict(strong.emphasis_scale)
+
+
 def test_parse_variant():
     parse = _script().parse_variant
     assert parse("smooth=off") == {"name": "smooth=off", "smooth": False, "gibbs_steps": None, "limit": True,
-                                   "spread": True}
-    v = parse("gibbs=30,limit=off,spread=off,smooth=paper")
-    assert (v["gibbs_steps"], v["limit"], v["spread"], v["smooth"]) == (30, False, False, "paper")
-    for bad in ("gibbs=0", "gibbs=x", "smooth=maybe", "speed=off", "smooth"):
+                                   "spread": True, "emphasis": None}
+    v = parse("gibbs=30,limit=off,spread=off,smooth=paper,emphasis=2.5")
+    assert (v["gibbs_steps"], v["limit"], v["spread"], v["smooth"], v["emphasis"]) == (30, False, False, "paper", 2.5)
+    for bad in ("gibbs=0", "gibbs=x", "smooth=maybe", "speed=off", "smooth", "emphasis=0", "emphasis=nan",
+                "emphasis=loud"):
         with pytest.raises(ValueError):
             parse(bad)
 
