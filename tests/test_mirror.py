@@ -12,8 +12,7 @@ import soundfile as sf
 from _synthetic_pairs import JOINTS, _write_pair
 
 from gesturegen.cli import main
-from gesturegen.cli.mirror import mirror_name
-from gesturegen.data.takes import find_takes, mirrored_stem
+from gesturegen.data.takes import find_takes, mirror_stem, mirrored_stem
 from gesturegen.defaults import data_dir
 from gesturegen.errors import BVHError
 from gesturegen.motion.bvh import read_bvh, write_bvh
@@ -149,8 +148,8 @@ def test_zeggs_own_mirror_is_matched():
 
 @pytest.mark.parametrize("stem", ["001_Neutral_0_x_1_0", "067_Speech_2_x_1_0", "my_take", "take", "a_b_c"])
 def test_the_mirror_name_reads_back_as_the_takes_mirror(stem):
-    assert mirrored_stem(mirror_name(stem)) == stem
-    assert mirror_name("001_Neutral_0_x_1_0") == "001_Neutral_0_mirror_x_1_0"
+    assert mirrored_stem(mirror_stem(stem)) == stem
+    assert mirror_stem("001_Neutral_0_x_1_0") == "001_Neutral_0_mirror_x_1_0"
 
 
 def test_the_command_writes_a_mirror_the_corpus_pairs_with_its_take(tmp_path, capsys):

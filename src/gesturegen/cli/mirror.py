@@ -12,16 +12,6 @@ import shutil
 from pathlib import Path
 
 
-def mirror_name(stem: str) -> str:
-    """The stem a take's mirror gets, which :func:`gesturegen.data.takes.mirrored_stem` reads back."""
-    from ..data.takes import MIRROR_MARK, ZEGGS_NAME
-
-    m = ZEGGS_NAME.match(stem)
-    if m and m.end() < len(stem):       # ZEGGS's own convention: after the take's index
-        return stem[:m.end()] + MIRROR_MARK[1:] + stem[m.end():]
-    return stem + MIRROR_MARK.rstrip("_")
-
-
 def register(sub) -> None:
     p = sub.add_parser("mirror", help="swap left and right in a take (BVH), doubling a style's training data",
                        description="Write the take performed with the other hand: every joint takes its "
@@ -41,6 +31,7 @@ def register(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     from .._atomic import atomic_path
     from ..audio.load import AUDIO_SUFFIXES
+    from ..data.takes import mirror_stem
     from ..errors import BVHError, ConfigError
     from ..motion.bvh import read_bvh, write_bvh
     from ..motion.mirror import mirror_motion
@@ -50,30 +41,28 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(source, "motion file does not exist")
     if source.suffix.lower() != ".bvh":
         raise ConfigError(source, "mirror reads BVH motion; give a .bvh file")
-    output = Path(args.output) if args.output else source.with_name(mirror_name(source.stem) + ".bvh")
+    output = Path(args.output) if args.output else source.with_name(mirror_stem(source.stem) + ".bvh")
     if output.suffix.lower() != ".bvh":
         raise ConfigError(output, "the mirror is written as BVH; give a .bvh output")
     if output.resolve() == source.resolve():
         raise ConfigError(output, "is the take itself; give another output")
-    speech = [] if args.no_speech else [source.with_suffix(s) for s in AUDIO_SUFFIXES
-                                        if source.with_suffix(s).is_file()]
+    speech = None if args.no_speech else next(
+        (source.with_suffix(s) for s in AUDIO_SUFFIXES if source.with_suffix(s).is_file()), None)
     motion = read_bvh(source)
     try:
         mirrored = mirror_motion(motion, axis=args.axis)
     except BVHError as exc:
         raise BVHError(source, exc.message) from None
     write_bvh(output, mirrored)
-    written = []
-    try:
-        for audio in speech[:1]:
-            target = output.with_suffix(audio.suffix)
+    if speech is not None:
+        target = output.with_suffix(speech.suffix)
+        try:
             with atomic_path(target) as tmp:
-                shutil.copyfile(audio, tmp)
-            written.append(target)
-    except BaseException:
-        output.unlink(missing_ok=True)        # no mirror without its speech
-        raise
+                shutil.copyfile(speech, tmp)
+        except BaseException:
+            output.unlink(missing_ok=True)        # no mirror without its speech
+            raise
     print(f"{output}  ({mirrored.n_frames} frames, {motion.skeleton.n_joints} joints, mirrored)")
-    for target in written:
-        print(f"{target}  (its speech, copied)")
+    if speech is not None:
+        print(f"{output.with_suffix(speech.suffix)}  (its speech, copied)")
     return 0

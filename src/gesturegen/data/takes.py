@@ -80,6 +80,16 @@ def style_from_name(name: str) -> str | None:
     return m.group(1) if m else None
 
 
+def mirror_stem(stem: str) -> str:
+    """The stem to give a take's mirror, which :func:`mirrored_stem` reads back: ZEGGS's own
+    convention after a ZEGGS take's index (``001_Neutral_0_x_1_0`` ->
+    ``001_Neutral_0_mirror_x_1_0``), else ``_mirror`` at the end (``my_take_mirror``)."""
+    m = ZEGGS_NAME.match(stem)
+    if m and m.end() < len(stem):
+        return stem[:m.end()] + MIRROR_MARK[1:] + stem[m.end():]
+    return stem + MIRROR_MARK.rstrip("_")
+
+
 def mirrored_stem(stem: str) -> str | None:
     """The stem of the take a mirror's stem names (``a_mirror_b`` -> ``a_b``, ``a_mirror`` ->
     ``a``), else None."""
