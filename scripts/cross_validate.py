@@ -259,20 +259,22 @@ def field_columns(corpus, model, *, variants, gen_seeds: int, encoder_seed: int 
     encoder = train_encoder(corpus, seed=encoder_seed)
     stretches, _ = heldout_stretches(corpus, None, seed=0, gibbs_steps=GIBBS_STEPS, progress=False)
     runs = [{"name": "generated", "smooth": True, "gibbs_steps": None, "limit": True, "spread": True}, *variants]
-    def sync_r(st: dict, values: np.ndarray) -> float:      # as holdout_quality measures r
+    def wrists(values: np.ndarray) -> np.ndarray:
+        return M.wrist_positions(Motion(corpus.skeleton, values, 1.0 / fps), list(corpus.wrist_joints))
+
+    def sync_r(st: dict, pos: np.ndarray) -> float:      # as holdout_quality measures r
         kw = metric_bins([st], fps)
         ref = reference_histograms(st["positions"]["original"], **kw)
-        pos = M.wrist_positions(Motion(corpus.skeleton, values, 1.0 / fps), list(corpus.wrist_joints))
         return float(clip_metrics(pos, ref, st["intensity_db"], noise_floor_db=st["noise_floor_db"], **kw)["sync_r"])
 
-    def accel(values: np.ndarray) -> float:   # the largest wrist acceleration, over the training motion's
-        pos = M.wrist_positions(Motion(corpus.skeleton, values, 1.0 / fps), list(corpus.wrist_joints))
+    def accel(pos: np.ndarray) -> float:        # the largest wrist acceleration, over the training motion's
         return float(wrist_acceleration(pos, fps=fps).max() / corpus.max_wrist_accel)
 
     fps = float(corpus.fps)
-    r_of = {c: {st["recording"]: sync_r(st, st["values"][c]) for st in stretches}
-            for c in ("original", "mismatched", "segment_selection") if all(c in st["values"] for st in stretches)}
-    accel_of = {c: {st["recording"]: accel(st["values"][c]) for st in stretches} for c in r_of}
+    real = [c for c in ("original", "mismatched", "segment_selection") if all(c in st["values"] for st in stretches)]
+    pos_of = {c: {st["recording"]: wrists(st["values"][c]) for st in stretches} for c in real}
+    r_of = {c: {st["recording"]: sync_r(st, pos_of[c][st["recording"]]) for st in stretches} for c in real}
+    accel_of = {c: {name: accel(pos) for name, pos in pos_of[c].items()} for c in real}
     for v in runs:
         m = variant_model(model, v)
         steps = v["gibbs_steps"] or GIBBS_STEPS
@@ -286,9 +288,9 @@ def field_columns(corpus, model, *, variants, gen_seeds: int, encoder_seed: int 
                 gen = generate(audio, sr=sr, seed=s + k, gibbs_steps=steps, smooth=v["smooth"], **options)
                 values = fit_length(np.asarray(gen.values, dtype=np.float64), st["n_frames"])
                 st["values"][f"{v['name']}#{s}"] = values
-                rs.append(sync_r(st, values))
-                accel_of[v["name"]][st["recording"]] = max(accel_of[v["name"]].get(st["recording"], 0.0),
-                                                           accel(values))
+                pos = wrists(values)
+                rs.append(sync_r(st, pos))
+                accel_of[v["name"]][st["recording"]] = max(accel_of[v["name"]].get(st["recording"], 0.0), accel(pos))
             r_of[v["name"]][st["recording"]] = float(np.mean(rs))
     conds = ["original", "mismatched", "segment_selection",
              *[f"{v['name']}#{s}" for v in runs for s in range(gen_seeds)]]
