@@ -176,6 +176,10 @@ VARIANT_KEYS = {"smooth": ("on", "off", "paper"), "gibbs": None, "limit": ("on",
 FIELD_COLUMNS = ("r", "fid_k", "fid_g", "fgd", "bc", "div_k", "div_fgd", "accel")
 
 
+# how the model generates when a variant names nothing (parse_variant's starting point)
+AS_SHIPPED = {"smooth": True, "gibbs_steps": None, "limit": True, "spread": True, "emphasis": None}
+
+
 def parse_variant(text: str) -> dict:
     """A generation variant of ``--gen-variants``: comma-separated ``KEY=VALUE`` from
     ``smooth=on|off|paper``, ``gibbs=N`` (Gibbs steps per frame), ``limit=on|off`` (the soft
@@ -183,7 +187,7 @@ def parse_variant(text: str) -> dict:
     spread), ``emphasis=X`` (every style's stroke strength X instead of its calibrated one);
     what is not named stays as the model has it. Returns ``{"name", "smooth", "gibbs_steps",
     "limit", "spread", "emphasis"}``; ValueError names what is wrong."""
-    out = {"name": text, "smooth": True, "gibbs_steps": None, "limit": True, "spread": True, "emphasis": None}
+    out = {"name": text, **AS_SHIPPED}
     for part in text.split(","):
         key, sep, value = part.strip().partition("=")
         if not sep or key not in VARIANT_KEYS:
@@ -218,7 +222,7 @@ def variant_model(model, variant: dict):
     """``model`` as ``variant`` (:func:`parse_variant`) generates: without its range limit,
     without its variance compensation, with another stroke strength, as asked (its training
     and calibration otherwise kept)."""
-    if variant.get("emphasis") is not None:
+    if variant["emphasis"] is not None:
         model = model.with_emphasis_scale({st: variant["emphasis"] for st in model.styles})
     if not variant["limit"]:
         model = model.with_feature_range(None)
@@ -258,7 +262,7 @@ def field_columns(corpus, model, *, variants, gen_seeds: int, encoder_seed: int 
 
     encoder = train_encoder(corpus, seed=encoder_seed)
     stretches, _ = heldout_stretches(corpus, None, seed=0, gibbs_steps=GIBBS_STEPS, progress=False)
-    runs = [{"name": "generated", "smooth": True, "gibbs_steps": None, "limit": True, "spread": True}, *variants]
+    runs = [{"name": "generated", **AS_SHIPPED}, *variants]
     def wrists(values: np.ndarray) -> np.ndarray:
         return M.wrist_positions(Motion(corpus.skeleton, values, 1.0 / fps), list(corpus.wrist_joints))
 

@@ -65,8 +65,10 @@ def test_field_measures_per_take_and_variant(tmp_path, capsys, monkeypatch):
     assert math.isclose(got["generated"]["r"], row["per_take"][0]["r"], abs_tol=1e-9)
     for cond in ("generated", "smooth=off", "mismatched"):
         assert got[cond]["fid_k"] >= 0 and got[cond]["div_k"] >= 0 and -1 <= got[cond]["r"] <= 1
-    # the smoothing stage keeps the wrists' acceleration within the training motion's largest
-    assert 0 < got["generated"]["accel"] <= 1 + 1e-6 and got["smooth=off"]["accel"] > 0
+    # the smoothing stage keeps the wrists' acceleration within the training motion's largest,
+    # and the same model without it reaches larger peaks (each column read from its own motion)
+    assert 0 < got["generated"]["accel"] <= 1 + 1e-6
+    assert got["smooth=off"]["accel"] > got["generated"]["accel"]
     assert all(np.isfinite(got[c]["accel"]) for c in ("original", "mismatched", "segment_selection"))
     assert len(row["encoder_sha256"]) == 64
     assert f"| {take} | smooth=off |" in printed

@@ -30,7 +30,8 @@ import numpy as np
 from ..errors import RetargetError
 from .rig import Rig, axis_vector, nearest_axis
 
-_TOKEN_RE = re.compile(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+|\d+")
+# the words of a joint name: capitalised or lower-case runs, all-capital runs, numbers
+NAME_WORDS = re.compile(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+|\d+")
 _LEFT = {"left", "l", "lf", "lft"}
 _RIGHT = {"right", "r", "rt", "rgt"}
 # Joints that are not a body part of their own: twist and helper bones, ends of chains.
@@ -62,13 +63,13 @@ _COINCIDENT = 1e-6
 def name_tokens(name: str) -> list[str]:
     """Lower-case words and numbers of a joint name, its namespace (``mixamorig:``) dropped."""
     base = re.split(r"[:|]", name)[-1]
-    return [t.lower() for t in _TOKEN_RE.findall(base)]
+    return [t.lower() for t in NAME_WORDS.findall(base)]
 
 
 def side_of(name: str) -> str | None:
     """``"left"``, ``"right"`` or None, from the name's words (Left, l_, _R, .L, lShldr ...)."""
     base = re.split(r"[:|]", name)[-1]
-    for m in _TOKEN_RE.finditer(base):
+    for m in NAME_WORDS.finditer(base):
         t = m.group().lower()
         if t in _LEFT or t in _RIGHT:
             if len(t) == 1 and base[m.end():m.end() + 1].isdigit():

@@ -18,19 +18,16 @@ original's only up to that difference (on ZEGGS's skeleton the forearms differ b
 
 from __future__ import annotations
 
-import re
-
 import numpy as np
 
 from ..errors import BVHError
-from .humanoid import side_of
+from .humanoid import NAME_WORDS, side_of
 from .rotations import euler_to_matrix, matrix_to_euler, nearest_euler
 from .types import Motion, Skeleton
 
 AXES = "XYZ"
 _SWAPS = {"left": "right", "lft": "rgt", "lf": "rt", "l": "r"}
 _SWAPS.update({v: k for k, v in _SWAPS.items()})
-_WORD_RE = re.compile(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+|\d+")
 
 
 def _same_case(word: str, like: str) -> str:
@@ -45,7 +42,7 @@ def _swapped_names(name: str) -> list[str]:
     """The names ``name`` could have on the other side, each with one side word swapped."""
     start = max(name.rfind(":"), name.rfind("|")) + 1
     out = []
-    for m in _WORD_RE.finditer(name, start):
+    for m in NAME_WORDS.finditer(name, start):
         word = m.group()
         low = word.lower()
         if low in _SWAPS:
@@ -130,17 +127,20 @@ def mirror_motion(motion: Motion, *, axis: str | None = None) -> Motion:
             raise BVHError(None, f"joints {sk.names[j]!r} and {sk.names[k]!r} are partners but have "
                                  f"different channels ({' '.join(sk.channels[j])} against "
                                  f"{' '.join(sk.channels[k])})")
-        for c, name in enumerate(sk.channels[j]):
-            column = values[:, first[k] + sk.channels[k].index(name)]
-            kind, along = name[1:], name[0]
-            flip = (along == axis) if kind == "position" else (along != axis)
-            out[:, first[j] + c] = (0.0 - column) if flip else column
-        if _order(sk.channels[j]) != _order(sk.channels[k]):
+        reorder = _order(sk.channels[j]) != _order(sk.channels[k])
+        if reorder:
             if len(_order(sk.channels[j])) != 3:
                 raise BVHError(None, f"joints {sk.names[j]!r} and {sk.names[k]!r} are partners but turn "
                                      "about their axes in different orders, with fewer than three rotations")
             cols_j, cols_k = (_rotation_columns(sk, i, first) for i in (j, k))
             out[:, cols_j] = _reordered(values[:, cols_k], _order(sk.channels[k]), _order(sk.channels[j]), axis)
+        for c, name in enumerate(sk.channels[j]):
+            kind, along = name[1:], name[0]
+            if reorder and kind == "rotation":
+                continue                            # done through the matrices above
+            column = values[:, first[k] + sk.channels[k].index(name)]
+            flip = (along == axis) if kind == "position" else (along != axis)
+            out[:, first[j] + c] = (0.0 - column) if flip else column
     return motion.with_values(out)
 
 
