@@ -170,6 +170,19 @@ def test_the_command_writes_a_mirror_the_corpus_pairs_with_its_take(tmp_path, ca
     assert target.is_file() and not target.with_suffix(".wav").exists()
 
 
+def test_a_failed_speech_copy_leaves_an_earlier_mirror_whole(tmp_path, capsys):
+    data = tmp_path / "data"
+    _write_pair(data, "take1", seed=1)
+    earlier = b"an earlier mirror"
+    (data / "take1_mirror.bvh").write_bytes(earlier)
+    (data / "take1_mirror.wav").mkdir()                 # the speech cannot be written there
+    assert main(["mirror", str(data / "take1.bvh")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1 and "take1_mirror.wav" in err, err
+    assert (data / "take1_mirror.bvh").read_bytes() == earlier
+    assert sorted(p.name for p in data.iterdir()) == ["take1.bvh", "take1.wav", "take1_mirror.bvh", "take1_mirror.wav"]
+
+
 def test_the_command_refuses_what_it_cannot_mirror(tmp_path, capsys):
     one_sided = tmp_path / "one_sided.bvh"
     write_bvh(one_sided, _random_motion(_skeleton({"RightHand": "Hand"}), np.random.default_rng(0)))

@@ -53,15 +53,14 @@ def run(args: argparse.Namespace) -> int:
         mirrored = mirror_motion(motion, axis=args.axis)
     except BVHError as exc:
         raise BVHError(source, exc.message) from None
-    write_bvh(output, mirrored)
-    if speech is not None:
-        target = output.with_suffix(speech.suffix)
-        try:
-            with atomic_path(target) as tmp:
-                shutil.copyfile(speech, tmp)
-        except BaseException:
-            output.unlink(missing_ok=True)        # no mirror without its speech
-            raise
+    if speech is None:
+        write_bvh(output, mirrored)
+    else:
+        # the speech is copied first and renamed last, so that a failure of either write
+        # leaves both outputs as they were (an earlier mirror stays whole)
+        with atomic_path(output.with_suffix(speech.suffix)) as tmp:
+            shutil.copyfile(speech, tmp)
+            write_bvh(output, mirrored)
     print(f"{output}  ({mirrored.n_frames} frames, {motion.skeleton.n_joints} joints, mirrored)")
     if speech is not None:
         print(f"{output.with_suffix(speech.suffix)}  (its speech, copied)")
