@@ -4,7 +4,8 @@
         [--takes MAP.toml] [--whole-takes] [--folds 4] [--fold-s 10]
         [--holdout-s 20] [--representation expmap|euler] [--threshold-cm X] [--train-seeds 0 1]
         [--gen-seeds 3] [--config CFG.toml] [--set KEY=VALUE ...] [--fps 30] [--style-model STYLE ...]
-        [--calibrate-emphasis] [--emphasis-scales S ...] [--max-excess PCT]
+        [--calibrate-emphasis] [--emphasis-scales S ...] [--emphasis-target speed|diversity|fid_k]
+        [--max-excess PCT]
         [--variance-gains G ...] [--without-limit] [--shared-rest] [--centre-kept]
         [--extra-takes PATH ... [--extra-style STYLE]] [--voices PATH ... [--voice-seeds N]
         [--voice-styles STYLE ...]] [--field [--gen-variants KEY=VALUE[,...] ...]] [--json OUT.json]
@@ -513,6 +514,7 @@ def main(argv=None) -> int:
     from gesturegen.data.representation import DEFAULT_REPRESENTATION, REPRESENTATIONS
     from gesturegen.defaults import data_dir
     from gesturegen.models import load_config, parse_overrides
+    from gesturegen.training.calibration import EMPHASIS_TARGETS
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, nargs="+", default=[data_dir() / "zeggs"],
@@ -540,6 +542,10 @@ def main(argv=None) -> int:
                          "fold's training speech")
     ap.add_argument("--emphasis-scales", type=float, nargs="+", default=None, metavar="SCALE",
                     help="the scales the calibration tries (default: the package's)")
+    ap.add_argument("--emphasis-target", default=None, choices=EMPHASIS_TARGETS,
+                    help="what the emphasis calibration matches to the person on the training speech: the "
+                         "wrist-speed histogram (speed, the default), the kinetic diversity between 2 s "
+                         "windows (diversity) or those windows' kinetic Fréchet distance (fid_k)")
     ap.add_argument("--max-excess", type=float, default=None, metavar="PCT",
                     help="the calibration's bound on the training speech's excess over the training range "
                          "(default: none)")
@@ -586,8 +592,8 @@ def main(argv=None) -> int:
     if gen_variants and not args.field:
         print("error: --gen-variants: needs --field", file=sys.stderr)
         return 2
-    calibrate_kw = {k: v for k, v in (("scales", args.emphasis_scales), ("max_excess_pct", args.max_excess))
-                    if v is not None}
+    calibrate_kw = {k: v for k, v in (("scales", args.emphasis_scales), ("max_excess_pct", args.max_excess),
+                                      ("target", args.emphasis_target)) if v is not None}
 
     cfg = load_config(args.config, overrides=parse_overrides(args.settings))
     prepare_kw = {"representation": args.representation, "threshold_cm": args.threshold_cm, "fps": args.fps,

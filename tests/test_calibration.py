@@ -45,6 +45,47 @@ def test_no_scale_beyond_the_range_bound_is_chosen(shipped_model, speech_corpus)
     assert none["styles"]["Speech"]["chosen"] == 1.0 and model.emphasis_scale["Speech"] == 1.0
 
 
+def test_the_diversity_target_keeps_the_scale_whose_windows_vary_as_the_persons(shipped_model, speech_corpus):
+    scales = (1.0, 1.8, 2.6)
+    model, report = calibrate_emphasis(speech_corpus, shipped_model, scales=scales, seeds=(0,),
+                                       target="diversity")
+    got = report["styles"]["Speech"]
+    rows = {r["scale"]: r for r in got["rows"]}
+    ratios = [rows[c]["diversity_ratio"] for c in scales]
+    assert report["target"] == "diversity" and got["person_diversity"] > 0
+    assert ratios == sorted(ratios) and ratios[-1] > 1.2 * ratios[0]     # stronger strokes, more varied windows
+    assert got["chosen"] == min(scales, key=lambda c: abs(np.log(rows[c]["diversity_ratio"])))
+    assert model.emphasis_scale["Speech"] == got["chosen"]
+    assert all(np.isfinite(r["fid_k"]) and r["fid_k"] >= 0 for r in got["rows"])
+    assert "| diversity / the person's | FID_k |" in format_calibration(report)
+
+    _, by_fid = calibrate_emphasis(speech_corpus, shipped_model, scales=scales, seeds=(0,), target="fid_k")
+    again = {r["scale"]: r for r in by_fid["styles"]["Speech"]["rows"]}
+    assert again == rows                                    # the same grid, seeded alike: only the choice differs
+    assert by_fid["styles"]["Speech"]["chosen"] == min(scales, key=lambda c: rows[c]["fid_k"])
+
+
+def test_the_windows_are_2_s_two_frames_apart_and_a_held_pose_has_no_diversity(speech_corpus):
+    from gesturegen.evaluation import beats as BT
+    from gesturegen.evaluation.armbody import ArmBody
+    from gesturegen.training.calibration import _window_kinetics
+
+    body = ArmBody.from_arm_space(speech_corpus.arm_space)
+    values = [speech_corpus.arm_space.merge(speech_corpus.arm_degrees(s.motion))
+              for s in speech_corpus.train_segments(paired=True)]
+    feats = _window_kinetics(body, values, float(speech_corpus.fps))
+    # 30-frame windows (2 s at 15 fps), every second start; 3 kinetic features per arm joint
+    assert feats.shape == (sum(-(-(v.shape[0] - 29) // 2) for v in values), 18)
+    assert BT.feature_diversity(feats) > 0
+    frozen = _window_kinetics(body, [np.repeat(v[:1], v.shape[0], axis=0) for v in values], float(speech_corpus.fps))
+    assert BT.feature_diversity(frozen) == pytest.approx(0.0, abs=1e-9)     # a held pose: every window the same
+
+
+def test_an_unknown_target_is_refused(shipped_model, speech_corpus):
+    with pytest.raises(ValueError, match="target must be one of speed, diversity, fid_k"):
+        calibrate_emphasis(speech_corpus, shipped_model, scales=(1.0,), seeds=(0,), target="fgd")
+
+
 def test_the_held_out_check_reports_the_hand_height_beside_the_persons(shipped_model, speech_corpus):
     from gesturegen.data.summary import above_head_share
     from gesturegen.evaluation.quality import format_quality, holdout_quality

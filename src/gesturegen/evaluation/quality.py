@@ -433,13 +433,14 @@ def training_check(corpus, model, *, seed: int = 0, gibbs_steps: int = GIBBS_STE
     dict with ``speed_std_ratio``, ``hellinger_speed``, ``frames``, ``max_excess_pct``:
     how far the generated arm features go beyond their training range, in percent of it (as
     :func:`holdout_quality` measures it; 0 within the range), and ``summed_speeds``: per
-    segment, the generated summed wrist speed over the frames compared.
+    segment, the generated summed wrist speed over the frames compared, and ``values``: per
+    segment, the generated full-skeleton channel values of those frames.
     """
     ref = training_reference(corpus) if reference is None else reference
     fps = float(corpus.fps)
     cols = np.asarray(corpus.arm_space.channel_index)
     excess = 0.0
-    real, made, summed = [], [], []
+    real, made, summed, values = [], [], [], []
     generate = generator_for(model)
     styles = ref.get("styles") or [None] * len(ref["speech"])
     for k, ((clip, sr), pos, style) in enumerate(zip(ref["speech"], ref["real_positions"], styles)):
@@ -449,6 +450,7 @@ def training_check(corpus, model, *, seed: int = 0, gibbs_steps: int = GIBBS_STE
         real.append(M.wrist_speed(pos[:n], fps=fps))
         made.append(M.wrist_speed(M.wrist_positions(gen, corpus.wrist_joints)[:n], fps=fps))
         summed.append(made[-1].sum(axis=1))
+        values.append(gen.values[:n])
         arms = range_features(corpus.arm_space.codec, gen.values[:n][:, cols], *ref["range"])
         excess = max(excess, float(range_excess(arms, ref["range"]).max()))
     real, made = np.concatenate(real), np.concatenate(made)
@@ -456,7 +458,8 @@ def training_check(corpus, model, *, seed: int = 0, gibbs_steps: int = GIBBS_STE
     return {"speed_std_ratio": float(made.sum(axis=1).std() / max(real.sum(axis=1).std(), 1e-12)),
             "hellinger_speed": float(M.hellinger_distance(M.histogram(made, bin_edges=edges),
                                                           M.histogram(real, bin_edges=edges))),
-            "frames": int(real.shape[0]), "max_excess_pct": 100 * max(excess, 0.0), "summed_speeds": summed}
+            "frames": int(real.shape[0]), "max_excess_pct": 100 * max(excess, 0.0), "summed_speeds": summed,
+            "values": values}
 
 
 def one_step_prediction(corpus, model, *, steps: int = 30) -> dict:

@@ -38,7 +38,16 @@ moved its Speech style at 60 % of the person's mean wrist speed, its Neutral sty
 chooses, per style, the scale whose motion on that style's training speech has the
 wrist-speed histogram nearest the person's real motion on the same speech (Hellinger
 distance, as :func:`~gesturegen.evaluation.quality.training_check` measures it), from a
-grid of scales.
+grid of scales. That histogram pools every frame, so it says little about how much one
+stretch of the motion differs from another: on validation folds the Speech style calibrated
+this way stayed less diverse between windows than the person (docs/model-selection.md,
+"Stronger strokes, set rather than calibrated"). With ``target="diversity"`` the scale is
+instead the one whose motion is as diverse between its 2 s windows as the person's on the
+same speech: the field's kinetic diversity (the mean distance between the windows' AIST++
+kinetic features over the arm joints, z-scored by the person's windows there), their ratio
+nearest 1; with ``target="fid_k"``, the one whose windows are nearest the person's there in
+the Fréchet distance of those features (FID_k), which weighs their typical energy and their
+spread together.
 Only training speech and training motion are used: nothing held out.
 """
 
@@ -48,7 +57,10 @@ import numpy as np
 
 from ..audio.prosody import extract_prosody
 from ..defaults import GIBBS_STEPS
+from ..evaluation import aist as A
+from ..evaluation import beats as BT
 from ..evaluation import metrics as M
+from ..evaluation.armbody import ArmBody
 from ..evaluation.behaviour import LONG_PAUSE_S, REST_AFTER_S, pause_runs
 from ..evaluation.heldout import prosody_config
 from ..evaluation.quality import training_check, training_reference
@@ -56,7 +68,8 @@ from ..evaluation.speech_only import pause_frames
 from ..generation.generate import generate_features
 from ..models.variance import VarianceScaling
 
-__all__ = ["EMPHASIS_SCALES", "CALIBRATION_SEEDS", "MAX_EXCESS_PCT", "MAX_VARIANCE_GAIN", "PAUSE_POSE_MIN_S",
+__all__ = ["DIVERSITY_SCALES", "EMPHASIS_SCALES", "EMPHASIS_TARGETS",
+           "CALIBRATION_SEEDS", "MAX_EXCESS_PCT", "MAX_VARIANCE_GAIN", "PAUSE_POSE_MIN_S",
            "PAUSE_PACES", "calibrate", "calibrate_emphasis", "calibrate_pause_pace", "calibrate_pause_pose",
            "calibrate_variance", "format_calibration", "format_pause_pace", "format_pause_pose", "format_variance"]
 
@@ -66,6 +79,15 @@ __all__ = ["EMPHASIS_SCALES", "CALIBRATION_SEEDS", "MAX_EXCESS_PCT", "MAX_VARIAN
 # 13-15 % beyond the training range; with the range limit that cost is bounded, and up to 1.6
 # the Speech style's speed histogram came nearer the person's, the Neutral style's as before.
 EMPHASIS_SCALES = (0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6)
+# The scales tried for the window targets (``"diversity"``, ``"fid_k"``): on validation folds a
+# stroke strength set at 2.0 brought the Speech style's diversity near the person's elsewhere,
+# 3.0 past it (docs/model-selection.md, "Stronger strokes, set rather than calibrated").
+DIVERSITY_SCALES = (0.8, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0, 2.2, 2.4, 2.6)
+# What the emphasis calibration matches to the person: the wrist-speed histogram, the
+# diversity between windows, or the distance between the windows' kinetic features.
+EMPHASIS_TARGETS = ("speed", "diversity", "fid_k")
+# Frames between the windows the diversity target compares (2 s windows, as the field's measures).
+DIVERSITY_HOP = 2
 # Generation seeds per scale (the distance is their mean): one seed's motion varies.
 CALIBRATION_SEEDS = (0, 1, 2)
 # No bound on the training speech's excess over the training range by default: a bound of
@@ -361,58 +383,100 @@ def _with_scale(model, style: str, scale: float):
     return _in_style_model(model, style, lambda m: m.with_emphasis_scale({style: scale}))
 
 
-def calibrate_emphasis(corpus, model, *, scales=EMPHASIS_SCALES, seeds=CALIBRATION_SEEDS,
+def _window_kinetics(body: ArmBody, values: list[np.ndarray], fps: float) -> np.ndarray:
+    """The AIST++ kinetic features of every 2 s window (``DIVERSITY_HOP`` frames apart) of each
+    motion of ``values`` (full-skeleton channel values), the arm joints on the neutral body."""
+    feats = [A.kinetic_features(w, fps=fps) for v in values
+             if (w := A.windows(body.positions(v), fps=fps, hop_frames=DIVERSITY_HOP)).shape[0]]
+    return np.concatenate(feats) if feats else np.zeros((0, 3 * body.n_joints))
+
+
+def calibrate_emphasis(corpus, model, *, scales=None, seeds=CALIBRATION_SEEDS,
                        gibbs_steps: int = GIBBS_STEPS, reference: dict | None = None,
-                       max_excess_pct: float | None = MAX_EXCESS_PCT):
+                       max_excess_pct: float | None = MAX_EXCESS_PCT, target: str = "speed"):
     """Choose each style's emphasis scale on the training speech of ``corpus``.
 
     For every style of ``model`` with training speech in ``corpus`` and every scale of
-    ``scales``: generate for that style's training segments (seeds ``seeds``; correlations
+    ``scales`` (default :data:`EMPHASIS_SCALES`, or :data:`DIVERSITY_SCALES` for the window
+    targets): generate for that style's training segments (seeds ``seeds``; correlations
     drawn uniformly, as :func:`~gesturegen.evaluation.quality.training_check` does) and
     measure the wrist-speed histogram's Hellinger distance to the person's real motion and the
-    ratio of summed-wrist-speed stds, and how far its arm features go beyond their training
-    range. Of the scales (with ``max_excess_pct``, those that stay within that many percent of
-    the range beyond it, the largest over the seeds; scale 1 when none does), the one with the
-    smallest mean distance is kept (ties: the scale nearest 1).
+    ratio of summed-wrist-speed stds, how far its arm features go beyond their training
+    range, and between its 2 s windows the kinetic diversity over the person's
+    (``diversity_ratio``) and the kinetic Fréchet distance to the person's windows
+    (``fid_k``), both z-scored by the person's windows. Of the scales (with
+    ``max_excess_pct``, those that stay within that many percent of the range beyond it, the
+    largest over the seeds; scale 1 when none does), the one kept is, for ``target``
+    ``"speed"``, the one with the smallest mean distance; for ``"diversity"``, the one whose
+    mean diversity ratio is nearest 1; for ``"fid_k"``, the one with the smallest mean FID_k
+    (ties: the scale nearest 1).
 
     Returns
     -------
     (model, report)
         A copy of ``model`` with the chosen scales (``model.emphasis_scale``; a style with a
         model of its own gets it there), and per style the rows of the grid (``scale``,
-        ``hellinger_speed``, ``speed_std_ratio``, ``max_excess_pct``) and the ``chosen`` scale.
+        ``hellinger_speed``, ``speed_std_ratio``, ``max_excess_pct``, ``diversity_ratio``,
+        ``fid_k``), the person's own kinetic diversity there (``person_diversity``) and the
+        ``chosen`` scale.
     """
+    if target not in EMPHASIS_TARGETS:
+        raise ValueError(f"target must be one of {', '.join(EMPHASIS_TARGETS)}, got {target!r}")
+    if scales is None:
+        scales = EMPHASIS_SCALES if target == "speed" else DIVERSITY_SCALES
     ref = training_reference(corpus) if reference is None else reference
     fps = float(corpus.fps)
+    body = ArmBody.from_arm_space(corpus.arm_space)
+    segments = corpus.train_segments(paired=True)       # in the reference's order
     report: dict = {"scales": [float(c) for c in scales], "seeds": [int(s) for s in seeds], "styles": {},
-                    "max_excess_pct": max_excess_pct}
+                    "max_excess_pct": max_excess_pct, "target": target}
 
     out = model
     for style in model.styles:
         style_ref = _style_reference(ref, style, fps)
         if style_ref is None:
             continue
+        person = _window_kinetics(body, [corpus.arm_space.merge(corpus.arm_degrees(segments[i].motion))
+                                         for i in style_ref["segments"]], fps)
+        stats = A.feature_stats(person) if person.shape[0] else None
+        person_div = BT.feature_diversity((person - stats[0]) / stats[1]) if stats else float("nan")
         rows = []
         for c in scales:
             trial = _with_scale(model, style, float(c))
             checks = [training_check(corpus, trial, seed=1000 * s, gibbs_steps=gibbs_steps, reference=style_ref)
                       for s in seeds]
+            ratios, fids = [], []
+            for ch in checks:
+                made = _window_kinetics(body, ch["values"], fps)
+                if stats is None or made.shape[0] < 2:
+                    continue
+                ratios.append(BT.feature_diversity((made - stats[0]) / stats[1]) / max(person_div, 1e-12))
+                fids.append(A.fid(made, person, stats=stats))
             rows.append({"scale": float(c),
                          "hellinger_speed": float(np.mean([ch["hellinger_speed"] for ch in checks])),
                          "speed_std_ratio": float(np.mean([ch["speed_std_ratio"] for ch in checks])),
-                         "max_excess_pct": float(max(ch["max_excess_pct"] for ch in checks))})
+                         "max_excess_pct": float(max(ch["max_excess_pct"] for ch in checks)),
+                         "diversity_ratio": float(np.mean(ratios)) if ratios else float("nan"),
+                         "fid_k": float(np.mean(fids)) if fids else float("nan")})
         allowed = [r for r in rows if max_excess_pct is None or r["max_excess_pct"] <= max_excess_pct]
-        if allowed:
-            best = min(allowed, key=lambda r: (round(r["hellinger_speed"], 12), abs(np.log(r["scale"]))))
+        if target == "diversity":
+            allowed = [r for r in allowed if np.isfinite(r["diversity_ratio"]) and r["diversity_ratio"] > 0]
+            key = lambda r: (round(abs(np.log(r["diversity_ratio"])), 12), abs(np.log(r["scale"])))  # noqa: E731
+        elif target == "fid_k":
+            allowed = [r for r in allowed if np.isfinite(r["fid_k"])]
+            key = lambda r: (round(r["fid_k"], 12), abs(np.log(r["scale"])))  # noqa: E731
         else:
-            best = {"scale": 1.0}
-        report["styles"][style] = {"rows": rows, "chosen": best["scale"]}
+            key = lambda r: (round(r["hellinger_speed"], 12), abs(np.log(r["scale"])))  # noqa: E731
+        best = min(allowed, key=key) if allowed else {"scale": 1.0}
+        report["styles"][style] = {"rows": rows, "chosen": best["scale"], "person_diversity": float(person_div)}
         out = _with_scale(out, style, best["scale"])
     return out, report
 
 
 def format_calibration(report: dict) -> str:
     """The grid of :func:`calibrate_emphasis` per style, as a Markdown table, the chosen scale marked."""
-    return _grid_table(report, "scale", ["Hellinger speed", "speed std ratio", "max excess over the training range"],
+    return _grid_table(report, "scale", ["Hellinger speed", "speed std ratio", "max excess over the training range",
+                                         "diversity / the person's", "FID_k"],
                        lambda got, r: [f"{r['hellinger_speed']:.3f}", f"{r['speed_std_ratio']:.2f}",
-                                       f"{r['max_excess_pct']:.1f} %"])
+                                       f"{r['max_excess_pct']:.1f} %", f"{r.get('diversity_ratio', np.nan):.2f}",
+                                       f"{r.get('fid_k', np.nan):.2f}"])
