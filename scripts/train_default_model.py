@@ -105,6 +105,9 @@ def main(argv=None) -> int:
     ap.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--no-calibrate", action="store_true",
                     help="calibrate neither the pose spread nor the emphasis strength on the training speech")
+    ap.add_argument("--emphasis-target", default="speed", choices=("speed", "diversity", "fid_k"),
+                    help="what each style's stroke strength is matched to on the training speech "
+                         "(gesturegen train --emphasis-target); default speed")
     ap.add_argument("--style-model", dest="style_models", action="append", default=[], metavar="STYLE",
                     help="also train a model of its own for this style on its takes alone, which then "
                          "generates it (repeatable; default none)")
@@ -148,7 +151,7 @@ def main(argv=None) -> int:
             own.training["holdout_one_step_mse"] = one_step_prediction(own_corpus, own)
             owns.append(own)
         model = train(corpus, cfg, seed=args.seed, restarts=args.restarts, style_models=owns,
-                      calibrate=not args.no_calibrate, progress=True)
+                      calibrate=not args.no_calibrate, progress=True, emphasis_target=args.emphasis_target)
         calibration = model.training.get("emphasis_calibration")
         # training alone: the recipe's calibrations (timed in their report) are not in it
         seconds = time.perf_counter() - t0 - (calibration["seconds"] if calibration is not None else 0.0)

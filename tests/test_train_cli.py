@@ -269,6 +269,26 @@ def test_cli_calibrates_each_styles_emphasis_on_the_training_speech(tmp_path, ca
     assert GestureModel.load(again).emphasis_scale == {} and GestureModel.load(again).variance_scaling == {}
 
 
+def test_cli_matches_the_emphasis_to_the_persons_window_diversity_when_asked(tmp_path, capsys):
+    from gesturegen.training.calibration import DIVERSITY_SCALES
+
+    _pair_corpus(tmp_path)
+    out = tmp_path / "model"
+    assert main(["train", str(tmp_path / "corpus"), "-o", str(out), "--quiet", "--emphasis-target", "diversity"]
+                + _args(*SETS)) == 0, capsys.readouterr().err
+    report = GestureModel.load(out).training["emphasis_calibration"]
+    (got,) = report["styles"].values()
+    assert report["target"] == "diversity" and report["scales"] == list(DIVERSITY_SCALES)
+    ratios = {r["scale"]: r["diversity_ratio"] for r in got["rows"]}
+    assert all(np.isfinite(v) and v > 0 for v in ratios.values())
+    assert got["chosen"] == min(ratios, key=lambda c: (abs(np.log(ratios[c])), abs(np.log(c))))
+    with pytest.raises(SystemExit) as stop:
+        main(["train", str(tmp_path / "corpus"), "-o", str(tmp_path / "no"), "--emphasis-target", "fgd"])
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and err.startswith("error: ") and err.count("\n") == 1 and "invalid choice" in err
+    assert not (tmp_path / "no").exists()
+
+
 # ---------------------------------------------------------------------- the recipe
 TIMINGS = {"seconds"}        # the only entries of model.json that differ between two equal runs
 
@@ -339,6 +359,8 @@ def test_the_recipe_checks_its_inputs_before_training(tmp_path, monkeypatch):
         recipe.train(corpus, cfg, restarts=0)
     with pytest.raises(ConfigError, match="without restarts"):
         recipe.train(corpus, cfg, restarts=2, resume=True)
+    with pytest.raises(ConfigError, match="emphasis_target: must be one of speed, diversity, fid_k"):
+        recipe.train(corpus, cfg, emphasis_target="fgd")
     with pytest.raises(ConfigError, match=r"style_models\[1\]: a second model for the style 'default'"):
         recipe.train(corpus, cfg, style_models=[own, own], calibrate=False)
     with pytest.raises(ConfigError, match="exactly one style"):

@@ -40,6 +40,11 @@ def register(sub) -> None:
                         "training speech (gesturegen.training.train): the model's poses as they come, "
                         "every style resting in the corpus's rest pose at the default pace, every emphasis "
                         "strength 1")
+    p.add_argument("--emphasis-target", choices=("speed", "diversity", "fid_k"), default="speed",
+                   help="what each style's stroke strength is matched to on the training speech: the "
+                        "person's wrist-speed histogram (speed, the default), how much their 2 s windows "
+                        "differ from each other (diversity), or those windows' kinetic features (fid_k, "
+                        "their Fréchet distance)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in MODEL.ckpt")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -67,7 +72,7 @@ def run(args) -> int:
     ckpt = checkpoint_path(out)
     model = train(corpus, config, seed=args.seed, restarts=args.restarts, style_models=args.style_models,
                   calibrate=not args.no_calibrate, progress=not args.quiet, checkpoint_dir=ckpt,
-                  resume=args.resume)
+                  resume=args.resume, emphasis_target=args.emphasis_target)
     for line in _calibration_summary(model.training):
         print(line)
     model.save(out)

@@ -319,17 +319,20 @@ def format_pause_pose(report: dict) -> str:
     return "\n".join(lines)
 
 
-def calibrate(corpus, model, *, seeds=CALIBRATION_SEEDS, gibbs_steps: int = GIBBS_STEPS):
+def calibrate(corpus, model, *, seeds=CALIBRATION_SEEDS, gibbs_steps: int = GIBBS_STEPS,
+              emphasis_target: str = "speed"):
     """What ``gesturegen train`` calibrates after training, in order: each style's pose spread
     (:func:`calibrate_variance`), its pause pose (:func:`calibrate_pause_pose`) and pace
     (:func:`calibrate_pause_pace`), then, on that model, its emphasis strength
-    (:func:`calibrate_emphasis`). Returns the model and ``{"variance": ..., "pause_pose": ...,
-    "pause_pace": ..., "emphasis": ...}``, the four reports."""
+    (:func:`calibrate_emphasis`, matched to the person by ``emphasis_target``). Returns the
+    model and ``{"variance": ..., "pause_pose": ..., "pause_pace": ..., "emphasis": ...}``, the
+    four reports."""
     reference = training_reference(corpus)
     model, variance = calibrate_variance(corpus, model, seeds=seeds, gibbs_steps=gibbs_steps, reference=reference)
     model, pause_pose = calibrate_pause_pose(corpus, model, reference=reference)
     model, pause_pace = calibrate_pause_pace(corpus, model, seeds=seeds, gibbs_steps=gibbs_steps, reference=reference)
-    model, emphasis = calibrate_emphasis(corpus, model, seeds=seeds, gibbs_steps=gibbs_steps, reference=reference)
+    model, emphasis = calibrate_emphasis(corpus, model, seeds=seeds, gibbs_steps=gibbs_steps, reference=reference,
+                                         target=emphasis_target)
     return model, {"variance": variance, "pause_pose": pause_pose, "pause_pace": pause_pace, "emphasis": emphasis}
 
 

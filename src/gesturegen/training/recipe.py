@@ -33,6 +33,7 @@ from ..errors import ConfigError, CorpusError
 from ..models.config import TrainConfig
 from ..models.model import GestureModel, style_model_problem
 from ..models.train import train as train_stack
+from .calibration import EMPHASIS_TARGETS
 from .calibration import calibrate as calibrate_stages
 from .restarts import train_restarts
 
@@ -44,7 +45,8 @@ CALIBRATION_REPORTS = {"variance": "variance_calibration", "pause_pose": "pause_
 def train(corpus: Corpus, config: TrainConfig | None = None, *, seed: int = 0, restarts: int = 1,
           style_models: Sequence[GestureModel | str | os.PathLike] = (), calibrate: bool = True,
           progress: bool = True, checkpoint_dir: str | os.PathLike | None = None, resume: bool = False,
-          on_epoch: Callable[[str, int, float], None] | None = None) -> GestureModel:
+          on_epoch: Callable[[str, int, float], None] | None = None,
+          emphasis_target: str = "speed") -> GestureModel:
     """Train the model that generation loads from a prepared corpus, as ``gesturegen train`` does.
 
     Parameters
@@ -75,6 +77,11 @@ def train(corpus: Corpus, config: TrainConfig | None = None, *, seed: int = 0, r
         Continue the single run stopped in ``checkpoint_dir``.
     on_epoch : callable(layer, epoch, recon_error), optional
         Called after every epoch of a single run.
+    emphasis_target : {"speed", "diversity", "fid_k"}
+        What each style's emphasis strength is matched to on the training speech
+        (:func:`~gesturegen.training.calibration.calibrate_emphasis`): the person's wrist-speed
+        histogram, the diversity of their 2 s windows, or those windows' kinetic features
+        (Fréchet distance).
 
     Returns
     -------
@@ -85,8 +92,8 @@ def train(corpus: Corpus, config: TrainConfig | None = None, *, seed: int = 0, r
     Raises
     ------
     ConfigError
-        ``restarts`` below 1, ``resume`` with restarts, or a style model that does not fit
-        the corpus or repeats a style.
+        ``restarts`` below 1, ``resume`` with restarts, an unknown ``emphasis_target``, or a
+        style model that does not fit the corpus or repeats a style.
     CorpusError
         When calibrating and a training take's speech file is gone.
     """
@@ -94,6 +101,8 @@ def train(corpus: Corpus, config: TrainConfig | None = None, *, seed: int = 0, r
         raise ConfigError("restarts", f"must be a whole number of at least 1, got {restarts!r}")
     if restarts > 1 and resume:
         raise ConfigError("resume", "continues one stopped run; use it without restarts")
+    if emphasis_target not in EMPHASIS_TARGETS:
+        raise ConfigError("emphasis_target", f"must be one of {', '.join(EMPHASIS_TARGETS)}, got {emphasis_target!r}")
     subs = _style_models(style_models, corpus)
     if calibrate:
         _check_speech(corpus)
@@ -106,7 +115,7 @@ def train(corpus: Corpus, config: TrainConfig | None = None, *, seed: int = 0, r
         model = model.with_style_model(sub)
     if calibrate:
         t0 = time.perf_counter()
-        model, reports = calibrate_stages(corpus, model)           # the one call of the calibrations
+        model, reports = calibrate_stages(corpus, model, emphasis_target=emphasis_target)   # their one call
         reports["emphasis"]["seconds"] = time.perf_counter() - t0      # all four calibrations
         for name, key in CALIBRATION_REPORTS.items():
             model.training[key] = reports[name]
