@@ -544,8 +544,8 @@ def main(argv=None) -> int:
                     help="the scales the calibration tries (default: the package's)")
     ap.add_argument("--emphasis-target", default=None, choices=EMPHASIS_TARGETS,
                     help="what the emphasis calibration matches to the person on the training speech: the "
-                         "wrist-speed histogram (speed, the default), the kinetic diversity between 2 s "
-                         "windows (diversity) or those windows' kinetic Fréchet distance (fid_k)")
+                         "wrist-speed histogram (speed), the kinetic diversity between 2 s windows "
+                         "(diversity, the default) or those windows' kinetic Fréchet distance (fid_k)")
     ap.add_argument("--max-excess", type=float, default=None, metavar="PCT",
                     help="the calibration's bound on the training speech's excess over the training range "
                          "(default: none)")

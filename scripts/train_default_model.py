@@ -105,9 +105,9 @@ def main(argv=None) -> int:
     ap.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--no-calibrate", action="store_true",
                     help="calibrate neither the pose spread nor the emphasis strength on the training speech")
-    ap.add_argument("--emphasis-target", default="speed", choices=("speed", "diversity", "fid_k"),
+    ap.add_argument("--emphasis-target", default="diversity", choices=("speed", "diversity", "fid_k"),
                     help="what each style's stroke strength is matched to on the training speech "
-                         "(gesturegen train --emphasis-target); default speed")
+                         "(gesturegen train --emphasis-target); default diversity")
     ap.add_argument("--style-model", dest="style_models", action="append", default=[], metavar="STYLE",
                     help="also train a model of its own for this style on its takes alone, which then "
                          "generates it (repeatable; default none)")

@@ -20,7 +20,7 @@ def speech_corpus():
 
 def test_a_calm_style_gets_stronger_strokes(shipped_model, speech_corpus):
     model, report = calibrate_emphasis(speech_corpus, shipped_model, scales=(1.0, 1.3, 1.6), seeds=(0,),
-                                       max_excess_pct=100.0)
+                                       max_excess_pct=100.0, target="speed")
     assert list(report["styles"]) == ["Speech"]            # the only style with training speech here
     rows = {r["scale"]: r for r in report["styles"]["Speech"]["rows"]}
     chosen = report["styles"]["Speech"]["chosen"]
@@ -36,19 +36,21 @@ def test_a_calm_style_gets_stronger_strokes(shipped_model, speech_corpus):
 
 
 def test_no_scale_beyond_the_range_bound_is_chosen(shipped_model, speech_corpus):
-    _, free = calibrate_emphasis(speech_corpus, shipped_model, scales=(1.3, 1.6), seeds=(0,), max_excess_pct=100.0)
+    _, free = calibrate_emphasis(speech_corpus, shipped_model, scales=(1.3, 1.6), seeds=(0,), max_excess_pct=100.0,
+                                 target="speed")
     rows = free["styles"]["Speech"]["rows"]
     bound = (rows[0]["max_excess_pct"] + rows[1]["max_excess_pct"]) / 2      # between the two scales' excess
-    _, bounded = calibrate_emphasis(speech_corpus, shipped_model, scales=(1.3, 1.6), seeds=(0,), max_excess_pct=bound)
+    _, bounded = calibrate_emphasis(speech_corpus, shipped_model, scales=(1.3, 1.6), seeds=(0,), max_excess_pct=bound,
+                                    target="speed")
     assert bounded["styles"]["Speech"]["chosen"] == 1.3
-    model, none = calibrate_emphasis(speech_corpus, shipped_model, scales=(1.3, 1.6), seeds=(0,), max_excess_pct=0.0)
+    model, none = calibrate_emphasis(speech_corpus, shipped_model, scales=(1.3, 1.6), seeds=(0,), max_excess_pct=0.0,
+                                     target="speed")
     assert none["styles"]["Speech"]["chosen"] == 1.0 and model.emphasis_scale["Speech"] == 1.0
 
 
 def test_the_diversity_target_keeps_the_scale_whose_windows_vary_as_the_persons(shipped_model, speech_corpus):
     scales = (1.0, 1.8, 2.6)
-    model, report = calibrate_emphasis(speech_corpus, shipped_model, scales=scales, seeds=(0,),
-                                       target="diversity")
+    model, report = calibrate_emphasis(speech_corpus, shipped_model, scales=scales, seeds=(0,))   # the default
     got = report["styles"]["Speech"]
     rows = {r["scale"]: r for r in got["rows"]}
     ratios = [rows[c]["diversity_ratio"] for c in scales]

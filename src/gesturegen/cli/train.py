@@ -40,11 +40,11 @@ def register(sub) -> None:
                         "training speech (gesturegen.training.train): the model's poses as they come, "
                         "every style resting in the corpus's rest pose at the default pace, every emphasis "
                         "strength 1")
-    p.add_argument("--emphasis-target", choices=("speed", "diversity", "fid_k"), default="speed",
-                   help="what each style's stroke strength is matched to on the training speech: the "
-                        "person's wrist-speed histogram (speed, the default), how much their 2 s windows "
-                        "differ from each other (diversity), or those windows' kinetic features (fid_k, "
-                        "their Fréchet distance)")
+    p.add_argument("--emphasis-target", choices=("speed", "diversity", "fid_k"), default="diversity",
+                   help="what each style's stroke strength is matched to on the training speech: how "
+                        "much the person's 2 s windows differ from each other (diversity, the default), "
+                        "their wrist-speed histogram (speed, as earlier versions calibrated), or the windows' "
+                        "kinetic features (fid_k, their Fréchet distance)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in MODEL.ckpt")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)

@@ -35,19 +35,18 @@ every style leaves a style the model makes calmer than its person calmer still: 
 training speech of the ZEGGS takes, the shared model trained on them (before calibration)
 moved its Speech style at 60 % of the person's mean wrist speed, its Neutral style at
 85–91 % (docs/model-selection.md, "Emphasis strength per style"). :func:`calibrate_emphasis`
-chooses, per style, the scale whose motion on that style's training speech has the
-wrist-speed histogram nearest the person's real motion on the same speech (Hellinger
-distance, as :func:`~gesturegen.evaluation.quality.training_check` measures it), from a
-grid of scales. That histogram pools every frame, so it says little about how much one
-stretch of the motion differs from another: on validation folds the Speech style calibrated
-this way stayed less diverse between windows than the person (docs/model-selection.md,
-"Stronger strokes, set rather than calibrated"). With ``target="diversity"`` the scale is
-instead the one whose motion is as diverse between its 2 s windows as the person's on the
-same speech: the field's kinetic diversity (the mean distance between the windows' AIST++
-kinetic features over the arm joints, z-scored by the person's windows there), their ratio
-nearest 1; with ``target="fid_k"``, the one whose windows are nearest the person's there in
-the Fréchet distance of those features (FID_k), which weighs their typical energy and their
-spread together.
+chooses, per style, from a grid of scales, the one whose motion on that style's training
+speech is as diverse between its 2 s windows as the person's real motion on the same speech:
+the field's kinetic diversity (the mean distance between the windows' AIST++ kinetic
+features over the arm joints, z-scored by the person's windows there), their ratio nearest
+1. Two other targets can be asked for. ``target="speed"``, the calibration of earlier
+versions: the wrist-speed histogram nearest the person's (Hellinger distance, as
+:func:`~gesturegen.evaluation.quality.training_check` measures it); it pools every frame, so
+it says little about how one stretch of the motion differs from another, and on validation
+folds it left the Speech style less diverse between windows than its person
+(docs/model-selection.md, "Stroke strength matched to the person's diversity").
+``target="fid_k"``: the windows nearest the person's in the Fréchet distance of those
+features (FID_k), which weighs their typical energy and their spread together.
 Only training speech and training motion are used: nothing held out.
 """
 
@@ -68,7 +67,7 @@ from ..evaluation.speech_only import pause_frames
 from ..generation.generate import generate_features
 from ..models.variance import VarianceScaling
 
-__all__ = ["DIVERSITY_SCALES", "EMPHASIS_SCALES", "EMPHASIS_TARGETS",
+__all__ = ["DIVERSITY_SCALES", "EMPHASIS_SCALES", "EMPHASIS_TARGET", "EMPHASIS_TARGETS",
            "CALIBRATION_SEEDS", "MAX_EXCESS_PCT", "MAX_VARIANCE_GAIN", "PAUSE_POSE_MIN_S",
            "PAUSE_PACES", "calibrate", "calibrate_emphasis", "calibrate_pause_pace", "calibrate_pause_pose",
            "calibrate_variance", "format_calibration", "format_pause_pace", "format_pause_pose", "format_variance"]
@@ -86,6 +85,12 @@ DIVERSITY_SCALES = (0.8, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0, 2.2, 2.4, 2.6)
 # What the emphasis calibration matches to the person: the wrist-speed histogram, the
 # diversity between windows, or the distance between the windows' kinetic features.
 EMPHASIS_TARGETS = ("speed", "diversity", "fid_k")
+# The default: chosen on validation folds over two training seeds (docs/model-selection.md,
+# "Stroke strength matched to the person's diversity"): only the diversity target brought the
+# Speech style's diversity to the person's elsewhere (3 of 4 folds in each seed) while its
+# kinetic distance stayed below segment selection's; the speed histogram and FID_k targets
+# left it at 1-2 of 4.
+EMPHASIS_TARGET = "diversity"
 # Frames between the windows the diversity target compares (2 s windows, as the field's measures).
 DIVERSITY_HOP = 2
 # Generation seeds per scale (the distance is their mean): one seed's motion varies.
@@ -320,7 +325,7 @@ def format_pause_pose(report: dict) -> str:
 
 
 def calibrate(corpus, model, *, seeds=CALIBRATION_SEEDS, gibbs_steps: int = GIBBS_STEPS,
-              emphasis_target: str = "speed"):
+              emphasis_target: str = EMPHASIS_TARGET):
     """What ``gesturegen train`` calibrates after training, in order: each style's pose spread
     (:func:`calibrate_variance`), its pause pose (:func:`calibrate_pause_pose`) and pace
     (:func:`calibrate_pause_pace`), then, on that model, its emphasis strength
@@ -396,7 +401,7 @@ def _window_kinetics(body: ArmBody, values: list[np.ndarray], fps: float) -> np.
 
 def calibrate_emphasis(corpus, model, *, scales=None, seeds=CALIBRATION_SEEDS,
                        gibbs_steps: int = GIBBS_STEPS, reference: dict | None = None,
-                       max_excess_pct: float | None = MAX_EXCESS_PCT, target: str = "speed"):
+                       max_excess_pct: float | None = MAX_EXCESS_PCT, target: str = EMPHASIS_TARGET):
     """Choose each style's emphasis scale on the training speech of ``corpus``.
 
     For every style of ``model`` with training speech in ``corpus`` and every scale of

@@ -33,7 +33,7 @@ from ..errors import ConfigError, CorpusError
 from ..models.config import TrainConfig
 from ..models.model import GestureModel, style_model_problem
 from ..models.train import train as train_stack
-from .calibration import EMPHASIS_TARGETS
+from .calibration import EMPHASIS_TARGET, EMPHASIS_TARGETS
 from .calibration import calibrate as calibrate_stages
 from .restarts import train_restarts
 
@@ -46,7 +46,7 @@ def train(corpus: Corpus, config: TrainConfig | None = None, *, seed: int = 0, r
           style_models: Sequence[GestureModel | str | os.PathLike] = (), calibrate: bool = True,
           progress: bool = True, checkpoint_dir: str | os.PathLike | None = None, resume: bool = False,
           on_epoch: Callable[[str, int, float], None] | None = None,
-          emphasis_target: str = "speed") -> GestureModel:
+          emphasis_target: str = EMPHASIS_TARGET) -> GestureModel:
     """Train the model that generation loads from a prepared corpus, as ``gesturegen train`` does.
 
     Parameters
@@ -80,8 +80,8 @@ def train(corpus: Corpus, config: TrainConfig | None = None, *, seed: int = 0, r
     emphasis_target : {"speed", "diversity", "fid_k"}
         What each style's emphasis strength is matched to on the training speech
         (:func:`~gesturegen.training.calibration.calibrate_emphasis`): the person's wrist-speed
-        histogram, the diversity of their 2 s windows, or those windows' kinetic features
-        (Fréchet distance).
+        histogram, the diversity of their 2 s windows (the default), or those windows'
+        kinetic features (Fréchet distance).
 
     Returns
     -------
