@@ -512,9 +512,8 @@ def _write_json(args, cfg, calibrate_kw: dict, rows: list[dict]) -> None:
 def main(argv=None) -> int:
     from gesturegen.data.folds import write_folds
     from gesturegen.data.representation import DEFAULT_REPRESENTATION, REPRESENTATIONS
-    from gesturegen.defaults import data_dir
+    from gesturegen.defaults import EMPHASIS_TARGETS, data_dir
     from gesturegen.models import load_config, parse_overrides
-    from gesturegen.training.calibration import EMPHASIS_TARGETS
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, nargs="+", default=[data_dir() / "zeggs"],

@@ -72,7 +72,7 @@ RESTARTS = 1
 
 def main(argv=None) -> int:
     from gesturegen.data.prepare import prepare, summary_table
-    from gesturegen.defaults import data_dir
+    from gesturegen.defaults import EMPHASIS_TARGET, EMPHASIS_TARGETS, data_dir
     from gesturegen.evaluation.quality import format_one_step, format_quality, holdout_quality, one_step_prediction
     from gesturegen.models import load_config
     from gesturegen.training import train
@@ -105,9 +105,9 @@ def main(argv=None) -> int:
     ap.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--no-calibrate", action="store_true",
                     help="calibrate neither the pose spread nor the emphasis strength on the training speech")
-    ap.add_argument("--emphasis-target", default="diversity", choices=("speed", "diversity", "fid_k"),
+    ap.add_argument("--emphasis-target", default=EMPHASIS_TARGET, choices=EMPHASIS_TARGETS,
                     help="what each style's stroke strength is matched to on the training speech "
-                         "(gesturegen train --emphasis-target); default diversity")
+                         "(gesturegen train --emphasis-target); default %(default)s")
     ap.add_argument("--style-model", dest="style_models", action="append", default=[], metavar="STYLE",
                     help="also train a model of its own for this style on its takes alone, which then "
                          "generates it (repeatable; default none)")

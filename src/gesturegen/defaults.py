@@ -27,6 +27,16 @@ DEFAULT_MODEL_DIR = Path(__file__).resolve().parent / "assets" / "default_model"
 # generation seeds, and the steps are most of the loop's cost.
 GIBBS_STEPS = 5
 
+# What the emphasis calibration matches each style's stroke strength to on its training speech
+# (gesturegen.training.calibration): the wrist-speed histogram, the diversity between 2 s
+# windows, or those windows' kinetic Fréchet distance. The default is chosen on validation
+# folds over two training seeds (docs/model-selection.md, "Stroke strength matched to the
+# person's diversity"): only the diversity target brought the Speech style's diversity to the
+# person's elsewhere (3 of 4 folds in each seed) while its kinetic distance stayed below
+# segment selection's; the speed-histogram and FID_k targets left it at 0-2 of 4.
+EMPHASIS_TARGETS = ("speed", "diversity", "fid_k")
+EMPHASIS_TARGET = "diversity"
+
 
 def default_model_path() -> Path:
     """The folder of the shipped default model (ModelError when the package lacks it)."""

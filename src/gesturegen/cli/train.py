@@ -11,6 +11,7 @@ import shutil
 from pathlib import Path
 
 from .._atomic import check_output_dir
+from ..defaults import EMPHASIS_TARGET, EMPHASIS_TARGETS
 from ..errors import GestureGenError
 
 
@@ -40,7 +41,7 @@ def register(sub) -> None:
                         "training speech (gesturegen.training.train): the model's poses as they come, "
                         "every style resting in the corpus's rest pose at the default pace, every emphasis "
                         "strength 1")
-    p.add_argument("--emphasis-target", choices=("speed", "diversity", "fid_k"), default="diversity",
+    p.add_argument("--emphasis-target", choices=EMPHASIS_TARGETS, default=EMPHASIS_TARGET,
                    help="what each style's stroke strength is matched to on the training speech: how "
                         "much the person's 2 s windows differ from each other (diversity, the default), "
                         "their wrist-speed histogram (speed, as earlier versions calibrated), or the windows' "

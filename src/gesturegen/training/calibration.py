@@ -55,7 +55,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..audio.prosody import extract_prosody
-from ..defaults import GIBBS_STEPS
+from ..defaults import EMPHASIS_TARGET, EMPHASIS_TARGETS, GIBBS_STEPS
 from ..evaluation import aist as A
 from ..evaluation import beats as BT
 from ..evaluation import metrics as M
@@ -82,15 +82,6 @@ EMPHASIS_SCALES = (0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6)
 # stroke strength set at 2.0 brought the Speech style's diversity near the person's elsewhere,
 # 3.0 past it (docs/model-selection.md, "Stronger strokes, set rather than calibrated").
 DIVERSITY_SCALES = (0.8, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0, 2.2, 2.4, 2.6)
-# What the emphasis calibration matches to the person: the wrist-speed histogram, the
-# diversity between windows, or the distance between the windows' kinetic features.
-EMPHASIS_TARGETS = ("speed", "diversity", "fid_k")
-# The default: chosen on validation folds over two training seeds (docs/model-selection.md,
-# "Stroke strength matched to the person's diversity"): only the diversity target brought the
-# Speech style's diversity to the person's elsewhere (3 of 4 folds in each seed) while its
-# kinetic distance stayed below segment selection's; the speed histogram and FID_k targets
-# left it at 1-2 of 4.
-EMPHASIS_TARGET = "diversity"
 # Frames between the windows the diversity target compares (2 s windows, as the field's measures).
 DIVERSITY_HOP = 2
 # Generation seeds per scale (the distance is their mean): one seed's motion varies.

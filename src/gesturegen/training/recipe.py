@@ -29,11 +29,11 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from ..data.corpus import Corpus
+from ..defaults import EMPHASIS_TARGET, EMPHASIS_TARGETS
 from ..errors import ConfigError, CorpusError
 from ..models.config import TrainConfig
 from ..models.model import GestureModel, style_model_problem
 from ..models.train import train as train_stack
-from .calibration import EMPHASIS_TARGET, EMPHASIS_TARGETS
 from .calibration import calibrate as calibrate_stages
 from .restarts import train_restarts
 
