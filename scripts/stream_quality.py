@@ -1,7 +1,7 @@
 """Measure live generation (GestureStream) on the held-out ZEGGS speech beside offline generation.
 
     .venv/bin/python scripts/stream_quality.py [--data DIR] [--model DIR] [--seeds 10]
-                                               [--piece-ms 100]
+                                               [--piece-ms 100] [--emphasis-scale X]
 
 ``prepare`` holds out the last 20 s of the recording (the project's split, as
 ``train_default_model.py`` does). Then the held-out quality table
@@ -67,9 +67,14 @@ def main(argv=None) -> int:
     ap.add_argument("--model", type=Path, default=None, help="model folder (default: the shipped model)")
     ap.add_argument("--seeds", type=int, default=10, help="generation seeds 0 .. N-1 (default 10)")
     ap.add_argument("--piece-ms", type=float, default=100.0, help="length of each push (default 100 ms)")
+    ap.add_argument("--emphasis-scale", type=float, default=None, metavar="X",
+                    help="every style's stroke strength X instead of its calibrated one, as generate "
+                         "--emphasis-scale plays it (for a model without style models of its own)")
     args = ap.parse_args(argv)
 
     model = GestureModel.load(args.model if args.model is not None else default_model_path())
+    if args.emphasis_scale is not None:           # as generation's emphasis=X makes it
+        model = model.with_emphasis_scale({style: args.emphasis_scale for style in model.styles})
     with tempfile.TemporaryDirectory() as tmp:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")     # the pose-only BVH beside the pair has no audio

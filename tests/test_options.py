@@ -112,3 +112,50 @@ def test_the_switches_parse_to_the_stages_values():
                    "smooth": "paper"}
     with pytest.raises(SystemExit):           # one stage's flags exclude each other
         build_parser().parse_args(["generate", "a.wav", "-o", "a.bvh", "--no-smooth", "--paper-smoothing"])
+
+
+def test_a_stroke_strength_given_at_generation_replaces_every_styles_calibrated_one(shipped_model):
+    """``emphasis=X`` is the model with every style's emphasis scale X, offline and live, bit for
+    bit; a smaller strength moves the wrists less."""
+    from gesturegen.evaluation import metrics as M
+
+    x, sr = _clip(4.0)
+    assert shipped_model.emphasis_scale["Speech"] != 1.4
+    set_model = shipped_model.with_emphasis_scale({st: 1.4 for st in shipped_model.styles})
+    for style in shipped_model.styles:
+        a = generate(shipped_model, x, sr=sr, seed=3, style=style, emphasis=1.4)
+        b = generate(set_model, x, sr=sr, seed=3, style=style)
+        np.testing.assert_array_equal(a.values, b.values)
+    live_a = GestureStream(shipped_model, sr=sr, seed=3, style="Speech", emphasis=1.4)
+    live_b = GestureStream(set_model, sr=sr, seed=3, style="Speech")
+    np.testing.assert_array_equal(np.concatenate([live_a.push(x), live_a.close()]),
+                                  np.concatenate([live_b.push(x), live_b.close()]))
+
+    wrists = shipped_model.arm_space.wrist_joints
+
+    def speed(strength):
+        motion = generate(shipped_model, x, sr=sr, seed=3, style="Speech", emphasis=strength)
+        return float(M.wrist_speed(M.wrist_positions(motion, wrists), fps=motion.fps).mean())
+
+    assert speed(0.8) < speed(shipped_model.emphasis_scale["Speech"])
+
+
+@pytest.mark.parametrize("bad", [0, -1.0, float("nan"), float("inf"), "1.4", None])
+def test_a_bad_stroke_strength_is_refused(shipped_model, bad):
+    with pytest.raises(ConfigError) as info:
+        generation_options(shipped_model, emphasis=bad)
+    assert info.value.path == "emphasis"
+
+
+def test_the_command_line_takes_a_stroke_strength(tmp_path, capsys):
+    from gesturegen.cli import main
+    from gesturegen.cli._switches import stage_switches
+
+    args = build_parser().parse_args(["generate", "a.wav", "-o", "a.bvh", "--emphasis-scale", "1.4"])
+    assert stage_switches(args)["emphasis"] == 1.4
+    for argv in (["--emphasis-scale", "0"], ["--emphasis-scale", "soft"], ["--no-emphasis", "--emphasis-scale", "1"]):
+        with pytest.raises(SystemExit) as stop:
+            main(["generate", str(HELLO), "-o", str(tmp_path / "out.bvh"), *argv])
+        err = capsys.readouterr().err
+        assert stop.value.code == 2 and err.startswith("error: ") and err.count("\n") == 1, err
+        assert not (tmp_path / "out.bvh").exists()

@@ -17,8 +17,12 @@ def add_stage_switches(parser: argparse.ArgumentParser) -> None:
     for switch in SWITCHES.values():
         target = parser.add_mutually_exclusive_group() if len(switch.flags) > 1 else parser
         for flag, value, text in switch.flags:
-            target.add_argument(flag, dest=f"stage_{switch.option}", action="store_const", const=value,
-                                default=switch.default, help=text)
+            if callable(value):                   # a flag with a value of its own, read by `value`
+                target.add_argument(flag, dest=f"stage_{switch.option}", type=value, metavar="X",
+                                    default=switch.default, help=text)
+            else:
+                target.add_argument(flag, dest=f"stage_{switch.option}", action="store_const", const=value,
+                                    default=switch.default, help=text)
 
 
 def stage_switches(args: argparse.Namespace) -> dict:

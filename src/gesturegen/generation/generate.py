@@ -195,7 +195,7 @@ def _prepare(model, audio, *, sr, seed, correlation, seed_pose: np.ndarray, styl
 def generate(model, audio, *, sr: int | None = None, seed=None, correlation="sample",
              initial_pose=None, gibbs_steps: int = GIBBS_STEPS, smooth: bool | str = True,
              style: str | None = None, retime: bool = True, rest: bool | None = None,
-             emphasis: bool = True, variance: bool = True, limit: bool = True,
+             emphasis: bool | float = True, variance: bool = True, limit: bool = True,
              fps: float | None = None, options: GenerationOptions | None = None) -> Motion:
     """Generate arm gestures for speech.
 
@@ -230,9 +230,10 @@ def generate(model, audio, *, sr: int | None = None, seed=None, correlation="sam
     rest : bool or None
         Bring the arms to rest in the pauses between phrases; None (default): when the model
         has a rest pose.
-    emphasis : bool
+    emphasis : bool or float
         Let the strokes grow with the speech's loudness and shrink when it is soft
-        (:mod:`.stages.emphasis`).
+        (:mod:`.stages.emphasis`), each style at the strength calibrated for it; a positive
+        number: every style's strokes at that strength instead (1: the stage's own gains).
     variance : bool
         Restore the spread of the style's poses that the model's output lacks
         (global-variance compensation, :mod:`gesturegen.models.variance`), where the model
@@ -373,7 +374,7 @@ def generate_many(model, audios: Sequence, *, sr: int | None = None, seeds: Sequ
                   correlation="sample", initial_pose=None, gibbs_steps: int = GIBBS_STEPS,
                   smooth: bool | str = True, batch: bool = True, style: str | None = None,
                   batch_size: int = BATCH_SIZE, workers: int | None = None,
-                  retime: bool = True, rest: bool | None = None, emphasis: bool = True,
+                  retime: bool = True, rest: bool | None = None, emphasis: bool | float = True,
                   variance: bool = True, limit: bool = True, fps: float | None = None,
                   options: GenerationOptions | None = None) -> list[Motion]:
     """Generate for several utterances: batches of chains in matrix products, batches over processes.

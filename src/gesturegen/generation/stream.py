@@ -126,7 +126,7 @@ class GestureStream:
     def __init__(self, model, *, sr: int, seed=None, correlation="random", initial_pose=None,
                  gibbs_steps: int = GIBBS_STEPS, smooth: bool | str = True, block_frames: int | None = None,
                  context_s: float | None = None, margin_s: float | None = None, style: str | None = None,
-                 retime: bool = True, rest: bool | None = None, emphasis: bool = True, variance: bool = True,
+                 retime: bool = True, rest: bool | None = None, emphasis: bool | float = True, variance: bool = True,
                  limit: bool = True, options: GenerationOptions | None = None):
         if isinstance(sr, bool) or not isinstance(sr, (int, np.integer)) or sr <= 0:
             raise ConfigError("sr", f"must be a positive whole number of samples per second, got {sr!r}")

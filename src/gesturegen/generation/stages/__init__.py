@@ -127,7 +127,8 @@ def stage_table() -> str:
     """The stages in order as a Markdown table (docs/design.md shows it; a test keeps the two equal)."""
     rows = ["| # | stage | acts on | what it does | switch | live |", "| --- | --- | --- | --- | --- | --- |"]
     for i, s in enumerate(STAGES, 1):
-        flags = s.option_text or (", ".join(f"`{f[0]}`" for f in s.switch.flags) if s.switch else "always")
+        flags = s.option_text or (", ".join(f"`{f[0]}{' X' if callable(f[1]) else ''}`" for f in s.switch.flags)
+                                  if s.switch else "always")
         rows.append(f"| {i} | {s.name} | {s.acts_on} | {s.does} | {flags} | {'yes' if s.live else 'no'} |")
     return "\n".join(rows)
 

@@ -23,15 +23,17 @@ unchanged; strokes are scaled.
 
 from __future__ import annotations
 
+import argparse
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from ...errors import ConfigError
 from .speech import check_settings, level_ramp
-from .stage import Choice, Live, Offline, Stage, Switch, on_or_off
+from .stage import Choice, Live, Offline, Stage, Switch
 
-__all__ = ["STAGE", "EmphasisConfig", "emphasis_gain", "Emphasiser", "emphasise"]
+__all__ = ["STAGE", "EmphasisConfig", "check_emphasis", "emphasis_gain", "Emphasiser", "emphasise"]
 
 
 @dataclass(frozen=True)
@@ -127,8 +129,33 @@ def emphasise(arms: np.ndarray, gain: np.ndarray, *, fps: float, config: Emphasi
     return out
 
 
+def check_emphasis(value) -> bool | float:
+    """The ``emphasis`` option of generation: True (each style at its calibrated strength),
+    False (off), or a positive number, the strength of every style's strokes instead of its
+    calibrated one (ConfigError otherwise)."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, float, np.integer, np.floating)) and math.isfinite(value) and value > 0:
+        return float(value)
+    raise ConfigError("emphasis", f"expected True, False or a positive stroke strength, got {value!r}")
+
+
+def positive_strength(text: str) -> float:
+    """``--emphasis-scale X`` read from the command line (argparse's error for anything else)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive stroke strength, got {text!r}")
+    return value
+
+
 def _settings(choice: Choice):
-    return EmphasisConfig(scale=choice.record.emphasis_scale) if choice.value else None
+    if choice.value is False:
+        return None
+    scale = choice.record.emphasis_scale if choice.value is True else choice.value
+    return EmphasisConfig(scale=scale)
 
 
 def _offline(config: EmphasisConfig, arms, run: Offline):
@@ -155,6 +182,9 @@ class _Live:
 STAGE = Stage(
     name="emphasis", does="lets the strokes grow with the speech's loudness and shrink when it is soft",
     acts_on="arms", settings=_settings, offline=_offline, live=_Live,
-    switch=Switch("emphasis", True, lambda v: on_or_off("emphasis", v),
+    switch=Switch("emphasis", True, check_emphasis,
                   (("--no-emphasis", False, "play the model's strokes at their own size, not larger where "
-                                     "the speech is loud and smaller where it is soft"),)))
+                                     "the speech is loud and smaller where it is soft"),
+                   ("--emphasis-scale", positive_strength, "every style's strokes at strength X instead of the "
+                                                           "one calibrated for it (gesturegen info lists those; "
+                                                           "1 is the stage's own gains; smaller is calmer)"))))

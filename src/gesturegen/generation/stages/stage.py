@@ -33,8 +33,10 @@ class Switch:
     ``option`` is the keyword of :func:`~gesturegen.generation.generate` and of
     :func:`~gesturegen.generation.stages.generation_options`, with ``default``; ``check`` turns
     a value into the stage's setting (ConfigError for a bad one). ``flags`` are the command
-    line's: ``(flag, the value it sets, help)``; several flags of one switch exclude each other;
-    none for an option the command line gives a value of its own (``--fps F``).
+    line's: ``(flag, the value it sets, help)``, where a callable value makes a flag that takes
+    a value (``--emphasis-scale X``), read by that callable (argparse's ``type``); several
+    flags of one switch exclude each other; none for an option the command line gives a value
+    of its own (``--fps F``).
     """
 
     option: str
