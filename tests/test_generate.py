@@ -348,6 +348,41 @@ def test_shipped_model_generates_without_training_data(tmp_path, capsys):
     assert motion.skeleton.n_joints == 75 and motion.n_frames == round(sf.info(example).duration * 30)
 
 
+def _angle_deg(q0, q1):
+    return np.rad2deg(2 * np.arccos(np.clip(np.abs(np.sum(q0 * q1, axis=-1)), 0.0, 1.0)))
+
+
+def test_at_frame_rate_turns_a_joint_past_gimbal_lock_the_short_way():
+    """Ten frames of a raised upper arm (ZYX; the shipped model's Speech style at strength 2.4
+    made them): its middle angle goes past 90 degrees and back, and the triple jumps to the
+    other Euler solution and back (-55, 70, 12) -> (-165, 109, -97) while the rotation turns
+    7-28 degrees a frame. At 30 fps each frame between two model frames stays within their
+    arc; splined channel by channel, the one between the two solutions is 12-13 degrees from
+    both frames 7 degrees apart: a flick of the wrist in one output frame."""
+    from scipy.interpolate import CubicSpline
+
+    from gesturegen.generation.stages.frame_rate import at_frame_rate
+    from gesturegen.motion import rotations as R
+    from gesturegen.motion.types import Motion, Skeleton
+
+    e = np.array([[-60.649, 6.251, 4.189], [-59.581, 29.975, 0.288], [-64.824, 59.006, -2.433],
+                  [-55.043, 70.078, 11.632], [-165.388, 109.165, -97.004], [-166.435, 109.433, -104.872],
+                  [-60.228, 65.828, -5.193], [-57.38, 61.566, -4.202], [-54.709, 58.629, -3.557],
+                  [-65.983, 53.785, -15.103]])
+    sk = Skeleton(names=["Hips"], parents=[-1], offsets=np.zeros((1, 3)),
+                  channels=[("Zrotation", "Yrotation", "Xrotation")])
+    q = R.euler_to_quaternion(e, "ZYX")
+    step = _angle_deg(q[:-1], q[1:])
+    up = at_frame_rate(Motion(sk, e, 1 / 15.0), 30.0)
+    np.testing.assert_allclose(up.values[::2], e, atol=1e-9)           # the model's frames kept
+    mid = R.euler_to_quaternion(up.values[1:-1:2][:9], "ZYX")
+    assert np.all(_angle_deg(mid, q[:-1]) <= step + 1.0) and np.all(_angle_deg(mid, q[1:]) <= step + 1.0)
+    t = np.arange(10) / 15.0
+    per_channel = CubicSpline(t, e, axis=0, bc_type="natural")(np.arange(1, 19, 2) / 30.0)
+    off = _angle_deg(R.euler_to_quaternion(per_channel, "ZYX"), q[:-1]) - step
+    assert off.max() > 4.0                                              # what the channels alone would do
+
+
 def test_at_frame_rate_passes_through_the_frames_and_follows_a_smooth_curve():
     """15 -> 30 fps: the model's frames are kept, the frames between them lie on the curve
     (a slow rotation), the count is round(duration x fps), a wrap at 180 degrees stays

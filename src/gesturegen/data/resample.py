@@ -76,8 +76,9 @@ def slerp(q0: np.ndarray, q1: np.ndarray, t: np.ndarray) -> np.ndarray:
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
-def _euler_joints(skeleton: Skeleton) -> dict[str, list[list[int]]]:
-    """Joints with three distinct rotation channels, grouped by order -> their columns."""
+def euler_joints(skeleton: Skeleton) -> dict[str, list[list[int]]]:
+    """Joints with three distinct rotation channels, grouped by order -> their columns (also
+    what the generation's frame-rate stage splines as rotations)."""
     groups: dict[str, list[list[int]]] = {}
     offsets = skeleton.channel_offsets
     for j, chans in enumerate(skeleton.channels):
@@ -124,7 +125,7 @@ def resample_motion(motion: Motion, *, fps: float) -> Motion:
     skeleton = motion.skeleton
     unwrapped = unwrap_degrees(values, columns=rotation_channel_index(skeleton))
     out = (1.0 - a)[:, None] * unwrapped[i0] + a[:, None] * unwrapped[i0 + 1]   # (n, C)
-    for order, joints in _euler_joints(skeleton).items():
+    for order, joints in euler_joints(skeleton).items():
         cols = np.asarray(joints)                         # (J_o, 3)
         q = euler_to_quaternion(values[:, cols], order)   # (n_src, J_o, 4)
         qi = slerp(q[i0], q[i0 + 1], np.broadcast_to(a[:, None], (n, cols.shape[0])))
