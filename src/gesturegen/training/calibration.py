@@ -382,6 +382,14 @@ def _with_scale(model, style: str, scale: float):
     return _in_style_model(model, style, lambda m: m.with_emphasis_scale({style: scale}))
 
 
+# How far a grid row is from the person, per target (the smallest is kept; not finite: not usable).
+_MISMATCH = {
+    "speed": lambda r: r["hellinger_speed"],
+    "diversity": lambda r: abs(np.log(r["diversity_ratio"])) if r["diversity_ratio"] > 0 else float("nan"),
+    "fid_k": lambda r: r["fid_k"],
+}
+
+
 def _window_kinetics(body: ArmBody, values: list[np.ndarray], fps: float) -> np.ndarray:
     """The AIST++ kinetic features of every 2 s window (``DIVERSITY_HOP`` frames apart) of each
     motion of ``values`` (full-skeleton channel values), the arm joints on the neutral body."""
@@ -457,16 +465,11 @@ def calibrate_emphasis(corpus, model, *, scales=None, seeds=CALIBRATION_SEEDS,
                          "max_excess_pct": float(max(ch["max_excess_pct"] for ch in checks)),
                          "diversity_ratio": float(np.mean(ratios)) if ratios else float("nan"),
                          "fid_k": float(np.mean(fids)) if fids else float("nan")})
-        allowed = [r for r in rows if max_excess_pct is None or r["max_excess_pct"] <= max_excess_pct]
-        if target == "diversity":
-            allowed = [r for r in allowed if np.isfinite(r["diversity_ratio"]) and r["diversity_ratio"] > 0]
-            key = lambda r: (round(abs(np.log(r["diversity_ratio"])), 12), abs(np.log(r["scale"])))  # noqa: E731
-        elif target == "fid_k":
-            allowed = [r for r in allowed if np.isfinite(r["fid_k"])]
-            key = lambda r: (round(r["fid_k"], 12), abs(np.log(r["scale"])))  # noqa: E731
-        else:
-            key = lambda r: (round(r["hellinger_speed"], 12), abs(np.log(r["scale"])))  # noqa: E731
-        best = min(allowed, key=key) if allowed else {"scale": 1.0}
+        miss = _MISMATCH[target]
+        allowed = [r for r in rows if (max_excess_pct is None or r["max_excess_pct"] <= max_excess_pct)
+                   and np.isfinite(miss(r))]
+        best = (min(allowed, key=lambda r: (round(miss(r), 12), abs(np.log(r["scale"])))) if allowed
+                else {"scale": 1.0})
         report["styles"][style] = {"rows": rows, "chosen": best["scale"], "person_diversity": float(person_div)}
         out = _with_scale(out, style, best["scale"])
     return out, report

@@ -146,9 +146,10 @@ def positive_strength(text: str) -> float:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"expected a positive stroke strength, got {text!r}")
-    return value
+    try:
+        return check_emphasis(value)               # the API's rule, one place
+    except ConfigError:
+        raise argparse.ArgumentTypeError(f"expected a positive stroke strength, got {text!r}") from None
 
 
 def _settings(choice: Choice):
